@@ -40,3 +40,82 @@ def test_compiled_step_matches_numpy_step():
     np.testing.assert_allclose(runs[True][0], runs[False][0], atol=1e-9)
     np.testing.assert_allclose(runs[True][1], runs[False][1], atol=1e-5)
     np.testing.assert_allclose(runs[True][2], runs[False][2], atol=1e-9)
+
+
+def test_sym_eig3_matches_numpy():
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        M = rng.normal(size=(3, 3))
+        A0 = M @ M.T + np.diag(rng.uniform(0, 3, 3))
+        if rng.uniform() < 0.3:  # near-degenerate: two equal moments (a cylinder's), slightly perturbed
+            w, Q = np.linalg.eigh(A0)
+            A0 = Q @ np.diag([w[0], w[0] * (1 + 1e-9), w[2]]) @ Q.T
+        A, V = A0.copy(), np.empty((3, 3))
+        kernel.sym_eig3(A, V)
+        np.testing.assert_allclose(np.sort(np.diag(A)), np.linalg.eigvalsh(A0), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(V @ np.diag(np.diag(A)) @ V.T, A0, atol=1e-10 * np.abs(A0).max())
+        assert np.linalg.det(V) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_mat2quat_matches_mujoco():
+    import mujoco
+
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        q0 = rng.normal(size=4)
+        q0 /= np.linalg.norm(q0)
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, q0)
+        q = np.empty(4)
+        kernel.mat2quat(R.reshape(3, 3), q)
+        assert min(np.abs(q - q0).max(), np.abs(q + q0).max()) < 1e-12
+
+
+def test_compiled_table_lookup_matches_python_lookup():
+    from tankmj.liquid.solve import LiquidSolver
+    from tankmj.liquid.table import LiquidTable
+    from tankmj.tank.configs import config
+
+    t = LiquidTable(LiquidSolver(config("T3")), 0.5)
+    fp = np.zeros(kernel.N_FP)
+    fp[kernel.FP_PMAX], fp[kernel.FP_QMAX] = t.p_max, t.q_max
+    fp[kernel.FP_SGNP:kernel.FP_SGNP + 9], fp[kernel.FP_SGNQ:kernel.FP_SGNQ + 9] = t.mirror_signs()
+    rng = np.random.default_rng(7)
+    out = np.empty(9)
+    for f in np.c_[rng.uniform(-1.2, 1.2, 300), rng.uniform(-1.2, 1.2, 300), -rng.uniform(0.8, 1.2, 300)]:
+        kernel.table_lookup(fp, t.P, t.Q, t._iP, t._iQ, np.ascontiguousarray(t._C), *f, out)
+        np.testing.assert_allclose(out, t.lookup(*f), rtol=1e-12, atol=1e-9)
+
+
+def _world_inertia(m, b):
+    import mujoco
+
+    R = np.empty(9)
+    mujoco.mju_quat2Mat(R, m.body_iquat[b])
+    R = R.reshape(3, 3)
+    return R @ np.diag(m.body_inertia[b]) @ R.T
+
+
+def test_compiled_liquid_update_matches_numpy():
+    """With liquid cargo in a turn: the fused kernel's table lookup and principal axes give the numpy path's
+    inertial frame (as a tensor: the two order the principal axes differently) and the same motion."""
+    from tankmj.liquid.solve import LiquidSolver
+    from tankmj.liquid.table import LiquidTable
+    from tankmj.tank.configs import config
+
+    table = LiquidTable(LiquidSolver(config("T3")), 0.5)
+    runs = {}
+    for compiled in (False, True):
+        v = Vehicle(liquid=table, compiled=compiled)
+        v.set_cargo(table.mass_kg, table.static_cg_m, table.lookup(0.0, 0.0, -1.0)[3:9])
+        v.reset(22.0)
+        v.steer_cmd = 0.02
+        for _ in range(1500):
+            v.step()
+        b = v.liquid_body
+        runs[compiled] = (v.data.qpos.copy(), v.model.body_ipos[b].copy(), _world_inertia(v.model, b), v.liquid_state.copy())
+    np.testing.assert_allclose(runs[True][0], runs[False][0], atol=1e-8)
+    np.testing.assert_allclose(runs[True][1], runs[False][1], atol=1e-9)
+    np.testing.assert_allclose(runs[True][2], runs[False][2], atol=1e-9 * np.abs(runs[False][2]).max())
+    np.testing.assert_allclose(runs[True][3], runs[False][3], rtol=1e-7, atol=1e-9)
+    assert abs(runs[True][1][1]) > 1e-3  # the liquid has moved sideways: the test exercises the update

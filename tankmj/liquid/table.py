@@ -283,6 +283,11 @@ class LiquidTable:
         v = np.einsum("nk,nkv->nv", w.reshape(len(s), 16), self._C[i, j])
         return (v * sgn)[:, :9]
 
+    @staticmethod
+    def mirror_signs() -> tuple[np.ndarray, np.ndarray]:
+        """Signs of the 9 looked-up values when p = fx/fz < 0 (mirror x) and when q = fy/fz < 0 (mirror y)."""
+        return _SIGN_P[:9].copy(), _SIGN_Q[:9].copy()
+
     def covers(self, fx: float, fy: float, fz: float) -> bool:
         return fz < 0 and abs(fx / fz) <= self.p_max and abs(fy / fz) <= self.q_max
 

@@ -1,9 +1,11 @@
-"""Compiled per-step kernel (numba): tyre kinematics, the Magic Formula, suspensions, brakes, steering.
+"""Compiled per-step kernel (numba): tyre kinematics, slip relaxation, the Magic Formula, suspensions,
+brakes, steering and the liquid update, in one call per step.
 
 The same force laws as :mod:`tankmj.vehicle.tire` (PAC2002 with combined
-slip) and :mod:`tankmj.vehicle.model`, transcribed to scalar loops over the
-wheels so that one compiled call replaces the ~300 small numpy calls per step
-that dominated the step cost. ``tests/test_kernel.py`` checks the kernel's
+slip), :mod:`tankmj.vehicle.model` and :meth:`tankmj.liquid.table.LiquidTable.lookup`,
+transcribed to scalar loops over the wheels so that one compiled call on the
+MjData arrays replaces the ~300 small numpy calls per step that dominated the
+step cost. ``tests/test_kernel.py`` checks the kernel's
 tyre forces against ``tire.forces`` and its whole force set against the numpy
 path of :class:`tankmj.vehicle.model.Vehicle` to round-off.
 
@@ -29,6 +31,7 @@ COEFS = (
     "LGAZ", "QHZ1", "QHZ2", "QHZ3", "QHZ4", "QBZ1", "QBZ2", "QBZ3", "QBZ4", "QBZ5", "QCZ1", "QDZ1", "QDZ2",
     "QDZ3", "QDZ4", "LTR", "QEZ1", "QEZ2", "QEZ3", "QEZ4", "QEZ5", "QBZ9", "QBZ10", "QDZ6", "QDZ7", "LRES",
     "QDZ8", "QDZ9", "SSZ1", "SSZ2", "SSZ3", "SSZ4", "LS",
+    "PTX1", "PTX2", "PTX3", "LSGKP", "PTY1", "PTY2", "LSGAL",
 )
 _I = {k: i for i, k in enumerate(COEFS)}
 # module-level integer constants: numba folds them into the compiled code
@@ -141,68 +144,219 @@ def tire_forces_array(c, kappa, alpha, fz, gamma):
     return out
 
 
+# --- the fused per-step call ----------------------------------------------------------------------------------
+# Everything the coupled step computes in Python-free code, in one call on the MjData/MjModel arrays
+# themselves (views bound once by Vehicle): tyres with slip relaxation, brakes, suspensions, steering and
+# the liquid table lookup with the principal-axes update of the liquid body. Integer and float
+# parameters travel packed, in the layouts below.
+IP_BOUNCE_Q, IP_ROLL_Q, IP_BOUNCE_D, IP_ROLL_D = 0, 5, 10, 15  # 5 each
+IP_STEER_Q, IP_STEER_D = 20, 22  # 2 each
+IP_ACCEL, IP_LIQUID_BODY, IP_USE_LIQUID, IP_RELAX = 24, 25, 26, 27
+N_IP = 28
+FP_SPIN_EPS, FP_KP, FP_KD, FP_STEER, FP_DT, FP_PMAX, FP_QMAX = 0, 1, 2, 3, 4, 5, 6
+FP_K1, FP_K2, FP_D, FP_HS = 8, 13, 18, 23  # 5 each
+FP_NT = 28  # 10 wheel sides: tyres per side
+FP_SGNP, FP_SGNQ = 38, 47  # 9 each: mirror signs of the liquid table's quadrants
+N_FP = 56
+WI_HUB_SITE, WI_HUB_BODY, WI_WHEEL_BODY, WI_SPIN_DOF = 0, 1, 2, 3  # rows of the (4, 10) wheel index array
+
+
 @njit(cache=True)
-def wheel_forces(c, hub, hub_mat, cvel, root_com, omega, n_tires, brake, spin_eps, out_f, out_t, out_spin, diag):
-    """Tyre forces of every wheel side, written into ``out_f``/``out_t`` (force/torque at the wheel body com)
-    and ``out_spin`` (brake torque on the spin dof); ``diag`` rows: fz, fx, fy, kappa, alpha (totals per side)."""
+def _wheels(c, wi, fp, relax, brake, slip, site_xpos, site_xmat, cvel, root_com, qvel, xfrc, qfrc, diag):
     r0 = c[_UNLOADED_RADIUS]
     kz = c[_VERTICAL_STIFFNESS] * c[_LCZ]
     cz = c[_VERTICAL_DAMPING]
-    for i in range(hub.shape[0]):
-        hx, hy = hub_mat[i, 0], hub_mat[i, 3]  # x axis of the hub frame, world x and y components
+    fz0 = c[_FNOMIN]
+    fz0p = fz0 * c[_LFZO]
+    dt = fp[FP_DT]
+    spin_eps = fp[FP_SPIN_EPS]
+    for i in range(wi.shape[1]):
+        site, hb, wb, sd = wi[WI_HUB_SITE, i], wi[WI_HUB_BODY, i], wi[WI_WHEEL_BODY, i], wi[WI_SPIN_DOF, i]
+        hx, hy = site_xmat[site, 0], site_xmat[site, 3]  # x axis of the hub frame, world x and y components
         nh = math.sqrt(hx * hx + hy * hy)
         hx, hy = hx / nh, hy / nh
         lx, ly = -hy, hx
-        px, py, pz = hub[i, 0], hub[i, 1], 0.0  # contact point on the road below the hub
-        wx, wy, wz = cvel[i, 0], cvel[i, 1], cvel[i, 2]
-        rx, ry, rz = px - root_com[0], py - root_com[1], pz - root_com[2]
-        vcx = cvel[i, 3] + wy * rz - wz * ry
-        vcy = cvel[i, 4] + wz * rx - wx * rz
-        rhx, rhy = hub[i, 0] - root_com[0], hub[i, 1] - root_com[1]
-        vhz = cvel[i, 5] + wx * rhy - wy * rhx
-        defl = r0 - hub[i, 2]
-        if defl > 0.0:
-            fz = max(kz * defl - cz * vhz, 0.0)
-        else:
-            fz = 0.0
+        cx, cy, cz_ = site_xpos[site, 0], site_xpos[site, 1], site_xpos[site, 2]
+        wx, wy, wz = cvel[hb, 0], cvel[hb, 1], cvel[hb, 2]
+        rx, ry, rz = cx - root_com[0], cy - root_com[1], -root_com[2]  # contact point on the road below the hub
+        vcx = cvel[hb, 3] + wy * rz - wz * ry
+        vcy = cvel[hb, 4] + wz * rx - wx * rz
+        vhz = cvel[hb, 5] + wx * ry - wy * rx
+        defl = r0 - cz_
+        fz = max(kz * defl - cz * vhz, 0.0) if defl > 0.0 else 0.0  # per tyre
         vx = vcx * hx + vcy * hy
         vy = vcx * lx + vcy * ly
         r_eff = r0 - max(defl, 0.0) / 3.0
         den = max(abs(vx), 0.5)
-        kappa = (omega[i] * r_eff - vx) / den
+        omega = qvel[sd]
+        kappa = (omega * r_eff - vx) / den
         alpha = math.atan2(vy, den)
+        if relax:
+            dfz = (fz - fz0p) / fz0p
+            sk = fz * (c[_PTX1] + c[_PTX2] * dfz) * math.exp(-c[_PTX3] * dfz) * (r0 / fz0) * c[_LSGKP]
+            sa = c[_PTY1] * math.sin(2.0 * math.atan(fz / (c[_PTY2] * fz0p))) * r0 * c[_LFZO] * c[_LSGAL]
+            kappa = slip[0, i] + (kappa - slip[0, i]) * -math.expm1(-abs(vx) * dt / max(sk, 1e-12))
+            alpha = slip[1, i] + (alpha - slip[1, i]) * -math.expm1(-abs(vx) * dt / max(sa, 1e-12))
+            slip[0, i], slip[1, i] = kappa, alpha
         fx, fy, mz = tire_forces(c, kappa, alpha, fz, 0.0)
-        n = n_tires[i]
+        n = fp[FP_NT + i]
         fz *= n
         fx *= n
         fy *= n
         mz *= n
         Fx = fx * hx + fy * lx
         Fy = fx * hy + fy * ly
-        Fz = fz
-        dx, dy, dz = 0.0, 0.0, -hub[i, 2]  # contact point relative to the wheel centre
-        out_f[i, 0], out_f[i, 1], out_f[i, 2] = Fx, Fy, Fz
-        out_t[i, 0] = dy * Fz - dz * Fy
-        out_t[i, 1] = dz * Fx - dx * Fz
-        out_t[i, 2] = dx * Fy - dy * Fx + mz
-        out_spin[i] = -brake[i] * min(max(omega[i] / spin_eps, -1.0), 1.0)
+        dz = -cz_  # contact point relative to the wheel centre: straight below it
+        xfrc[wb, 0], xfrc[wb, 1], xfrc[wb, 2] = Fx, Fy, fz
+        xfrc[wb, 3] = -dz * Fy
+        xfrc[wb, 4] = dz * Fx
+        xfrc[wb, 5] = mz
+        qfrc[sd] -= brake[i] * min(max(omega / spin_eps, -1.0), 1.0)
         diag[0, i], diag[1, i], diag[2, i], diag[3, i], diag[4, i] = fz, fx, fy, kappa, alpha
 
 
 @njit(cache=True)
-def suspension_steer(qpos, qvel, bounce_q, roll_q, bounce_d, roll_d, K1, K2, D, half_spacing,
-                     steer_q, steer_d, steer_cmd, kp, kd, qfrc):
-    """Eq. 4.21 per spring on each axle's bounce and roll dofs, and the steering servo, added into ``qfrc``."""
-    for k in range(bounce_q.shape[0]):
-        qb, qr = qpos[bounce_q[k]], qpos[roll_q[k]]
-        vb, vr = qvel[bounce_d[k]], qvel[roll_d[k]]
-        s = half_spacing[k]
+def _suspension_steer_packed(ip, fp, qpos, qvel, qfrc):
+    for k in range(5):
+        bq, rq, bd, rd = ip[IP_BOUNCE_Q + k], ip[IP_ROLL_Q + k], ip[IP_BOUNCE_D + k], ip[IP_ROLL_D + k]
+        qb, qr = qpos[bq], qpos[rq]
+        vb, vr = qvel[bd], qvel[rd]
+        s = fp[FP_HS + k]
         sr, cr = math.sin(qr), math.cos(qr)
         el, er = qb + s * sr, qb - s * sr
         dl, dr = vb + s * cr * vr, vb - s * cr * vr
-        fl = K1[k] * el + K2[k] * el**5 + D[k] * dl
-        fr = K1[k] * er + K2[k] * er**5 + D[k] * dr
-        qfrc[bounce_d[k]] -= fl + fr
-        qfrc[roll_d[k]] -= s * cr * (fl - fr)
-    for j in range(steer_q.shape[0]):
-        qfrc[steer_d[j]] += kp * (steer_cmd - qpos[steer_q[j]]) - kd * qvel[steer_d[j]]
+        k1, k2, d = fp[FP_K1 + k], fp[FP_K2 + k], fp[FP_D + k]
+        fl = k1 * el + k2 * el**5 + d * dl
+        fr = k1 * er + k2 * er**5 + d * dr
+        qfrc[bd] -= fl + fr
+        qfrc[rd] -= s * cr * (fl - fr)
+    kp, kd, cmd = fp[FP_KP], fp[FP_KD], fp[FP_STEER]
+    for j in range(2):
+        qfrc[ip[IP_STEER_D + j]] += kp * (cmd - qpos[ip[IP_STEER_Q + j]]) - kd * qvel[ip[IP_STEER_D + j]]
+
+
+@njit(cache=True)
+def sym_eig3(A, V):
+    """Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations, in place: on return the
+    diagonal of ``A`` holds the eigenvalues and the columns of ``V`` the (right-handed) eigenvectors."""
+    for a in range(3):
+        for b in range(3):
+            V[a, b] = 1.0 if a == b else 0.0
+    for _ in range(30):
+        off = A[0, 1] * A[0, 1] + A[0, 2] * A[0, 2] + A[1, 2] * A[1, 2]
+        if off <= 1e-30 * (A[0, 0] * A[0, 0] + A[1, 1] * A[1, 1] + A[2, 2] * A[2, 2]) or off == 0.0:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            apq = A[p, q]
+            if apq == 0.0:
+                continue
+            theta = (A[q, q] - A[p, p]) / (2.0 * apq)
+            t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+            cs = 1.0 / math.sqrt(t * t + 1.0)
+            sn = t * cs
+            for k in range(3):
+                akp, akq = A[k, p], A[k, q]
+                A[k, p] = cs * akp - sn * akq
+                A[k, q] = sn * akp + cs * akq
+            for k in range(3):
+                apk, aqk = A[p, k], A[q, k]
+                A[p, k] = cs * apk - sn * aqk
+                A[q, k] = sn * apk + cs * aqk
+            for k in range(3):
+                vkp, vkq = V[k, p], V[k, q]
+                V[k, p] = cs * vkp - sn * vkq
+                V[k, q] = sn * vkp + cs * vkq
+    det = (V[0, 0] * (V[1, 1] * V[2, 2] - V[1, 2] * V[2, 1]) - V[0, 1] * (V[1, 0] * V[2, 2] - V[1, 2] * V[2, 0])
+           + V[0, 2] * (V[1, 0] * V[2, 1] - V[1, 1] * V[2, 0]))
+    if det < 0:
+        for k in range(3):
+            V[k, 0] = -V[k, 0]
+
+
+@njit(cache=True)
+def mat2quat(R, q):
+    """Unit quaternion (w, x, y, z) of the rotation matrix ``R`` (columns: the rotated frame's axes)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2.0
+        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2.0
+        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2.0
+        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    q[0], q[1], q[2], q[3] = w / n, x / n, y / n, z / n
+
+
+@njit(cache=True)
+def table_lookup(fp, tP, tQ, tiP, tiQ, tC, fx, fy, fz, out):
+    """The liquid table's cubic-spline lookup (as ``LiquidTable.lookup``) for body force f, into ``out`` (9)."""
+    p, q = fx / fz, fy / fz
+    sp, sq = p < 0.0, q < 0.0
+    p = min(abs(p), fp[FP_PMAX])
+    q = min(abs(q), fp[FP_QMAX])
+    i = min(max(np.searchsorted(tP, p, side="right") - 1, 0), tP.shape[0] - 2)
+    j = min(max(np.searchsorted(tQ, q, side="right") - 1, 0), tQ.shape[0] - 2)
+    s = (p - tP[i]) * tiP[i]
+    t = (q - tQ[j]) * tiQ[j]
+    for k in range(9):
+        acc = 0.0
+        sa = 1.0
+        for a in range(4):
+            tb = 1.0
+            for b in range(4):
+                acc += tC[i, j, 4 * a + b, k] * sa * tb
+                tb *= t
+            sa *= s
+        if sp:
+            acc *= fp[FP_SGNP + k]
+        if sq:
+            acc *= fp[FP_SGNQ + k]
+        out[k] = acc
+
+
+@njit(cache=True)
+def _liquid(ip, fp, sensordata, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, liq):
+    adr = ip[IP_ACCEL]
+    a0, a1, a2 = sensordata[adr], sensordata[adr + 1], sensordata[adr + 2]
+    if a2 <= 0.0:  # -a must point down to be a body force the table knows
+        return
+    table_lookup(fp, tP, tQ, tiP, tiQ, tC, -a0, -a1, -a2, liq)
+    b = ip[IP_LIQUID_BODY]
+    A = np.empty((3, 3))
+    V = np.empty((3, 3))
+    A[0, 0], A[1, 1], A[2, 2] = liq[3], liq[4], liq[5]
+    A[0, 1] = A[1, 0] = liq[6]
+    A[0, 2] = A[2, 0] = liq[7]
+    A[1, 2] = A[2, 1] = liq[8]
+    sym_eig3(A, V)
+    body_ipos[b, 0], body_ipos[b, 1], body_ipos[b, 2] = liq[0], liq[1], liq[2]
+    for k in range(3):
+        body_inertia[b, k] = max(A[k, k], 1e-6)
+    q = np.empty(4)
+    mat2quat(V, q)
+    for k in range(4):
+        body_iquat[b, k] = q[k]
+
+
+@njit(cache=True)
+def coupled(coef, ip, wi, fp, brake, slip, site_xpos, site_xmat, cvel, subtree_com, qpos, qvel, sensordata,
+            xfrc, qfrc, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, diag, liq):
+    """All forces of one step, written into ``xfrc`` (xfrc_applied) and ``qfrc`` (qfrc_applied), and the
+    liquid body's inertial frame; returns False (writing nothing) when the state is not finite."""
+    for k in range(qpos.shape[0]):
+        if not math.isfinite(qpos[k]):
+            return False
+    xfrc[:, :] = 0.0
+    qfrc[:] = 0.0
+    _wheels(coef, wi, fp, ip[IP_RELAX] != 0, brake, slip, site_xpos, site_xmat, cvel, subtree_com[1], qvel,
+            xfrc, qfrc, diag)
+    _suspension_steer_packed(ip, fp, qpos, qvel, qfrc)
+    if ip[IP_USE_LIQUID] != 0:
+        _liquid(ip, fp, sensordata, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, liq)
+    return True

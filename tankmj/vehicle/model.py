@@ -31,7 +31,9 @@ import numpy as np
 from ..errors import TankmjError
 from .mjcf import generate
 from .params import Params, load_vehicle
-from .tire import TireParams, default_tire, forces, vertical_force
+from . import kernel as K
+from .tire import TireParams, default_tire, forces, relaxation_lengths, vertical_force
+from .tire import relax as relax_slip
 
 N_AXLES = 5
 STEER_KP = 2.0e5  # N m/rad, assumed: a stiff steering servo (bandwidth ~ 100 rad/s on the steer inertia)
@@ -43,7 +45,7 @@ class Vehicle:
     """The tractor-semitrailer in MuJoCo with computed tyre, suspension and steering forces."""
 
     def __init__(self, params: Params | None = None, tire: TireParams | None = None, *, liquid=None, timestep_s=1e-3,
-                 compiled: bool = True):
+                 compiled: bool = True, relax: bool | None = None):
         self.p = params or load_vehicle()
         self.tire = tire or default_tire()
         self.model = mujoco.MjModel.from_xml_string(generate(self.p))
@@ -76,33 +78,78 @@ class Vehicle:
         self.accel_adr = m.sensor_adr[sid]
         sus = self.p["suspension"]
         groups = ["tractor_front", "tractor_rear", "tractor_rear", "trailer", "trailer"]
-        self.K1 = np.array([sus[f"{g}_K1_N_per_m"] for g in groups])
-        self.K2 = np.array([sus[f"{g}_K2_N_per_m5"] for g in groups])
-        self.D = np.array([sus[f"{g}_D_Ns_per_m"] for g in groups])
-        self.half_spacing = np.array(a["spring_spacing_m"]) / 2
+        K1 = np.array([sus[f"{g}_K1_N_per_m"] for g in groups])
+        K2 = np.array([sus[f"{g}_K2_N_per_m5"] for g in groups])
+        D = np.array([sus[f"{g}_D_Ns_per_m"] for g in groups])
+        half_spacing = np.array(a["spring_spacing_m"]) / 2
         self.liquid = liquid  # an object with .lookup(fx, fy, fz), .mass_kg, .static_cg_m, or None
-        self.solid_inertia = None
-        self.fz = np.zeros(len(sides))
-        self.tire_fx = np.zeros(len(sides))
-        self.tire_fy = np.zeros(len(sides))
-        self.kappa = np.zeros(len(sides))
-        self.alpha = np.zeros(len(sides))
-        self.steer_cmd = 0.0
-        self.brake_torque = np.zeros(len(sides))
+        n = len(sides)
+        self.fz = np.zeros(n)
+        self.tire_fx = np.zeros(n)
+        self.tire_fy = np.zeros(n)
+        self.kappa = np.zeros(n)
+        self.alpha = np.zeros(n)
+        self.brake_torque = np.zeros(n)
         self.liquid_state = np.zeros(9)
-        # the compiled kernel (tankmj.vehicle.kernel) does the tyres and brakes in one call; the numpy
-        # path below stays as the reference the tests compare it with
+        # slip relaxation (first order, lengths from the tyre file) when the file gives the lengths
+        self.relax = self.tire.has_relaxation if relax is None else bool(relax)
+        if self.relax and not self.tire.has_relaxation:
+            raise TankmjError("relax", f"{self.tire.source} gives no relaxation lengths (PTX1, PTY1, PTY2)")
+        self.slip = np.zeros((2, n))  # relaxed kappa, alpha
+        # packed parameters (layouts in tankmj.vehicle.kernel); steer_cmd and D are views into them
+        fp = np.zeros(K.N_FP)
+        fp[K.FP_SPIN_EPS], fp[K.FP_KP], fp[K.FP_KD], fp[K.FP_DT] = SPIN_EPS, STEER_KP, STEER_KD, timestep_s
+        fp[K.FP_K1:K.FP_K1 + 5], fp[K.FP_K2:K.FP_K2 + 5], fp[K.FP_D:K.FP_D + 5] = K1, K2, D
+        fp[K.FP_HS:K.FP_HS + 5] = half_spacing
+        fp[K.FP_NT:K.FP_NT + n] = self.n_tires
+        self._fp = fp
+        self.K1, self.K2, self.half_spacing = K1, K2, half_spacing
         self.compiled = compiled
         if compiled:
-            from . import kernel
+            self._bind()
 
-            self._kernel = kernel
-            self._coef = kernel.coef_vector(self.tire)
-            self._n_tires_f = self.n_tires.astype(float)
-            self._out_f = np.zeros((len(sides), 3))
-            self._out_t = np.zeros((len(sides), 3))
-            self._out_spin = np.zeros(len(sides))
-            self._diag = np.zeros((5, len(sides)))
+    def _bind(self):
+        """The fused kernel's argument tuple: views of the MjModel/MjData arrays it reads and writes."""
+        m, d = self.model, self.data
+        ip = np.zeros(K.N_IP, dtype=np.int64)
+        for off, arr in ((K.IP_BOUNCE_Q, self.bounce_qpos), (K.IP_ROLL_Q, self.roll_qpos), (K.IP_BOUNCE_D, self.bounce_dof),
+                         (K.IP_ROLL_D, self.roll_dof), (K.IP_STEER_Q, self.steer_qpos), (K.IP_STEER_D, self.steer_dof)):
+            ip[off:off + len(arr)] = arr
+        ip[K.IP_ACCEL], ip[K.IP_LIQUID_BODY] = self.accel_adr, self.liquid_body
+        ip[K.IP_RELAX] = int(self.relax)
+        wi = np.array([self.hub_site, self.hub_body, self.wheel_body, self.spin_dof], dtype=np.int64)
+        if self.liquid is not None:
+            t = self.liquid
+            ip[K.IP_USE_LIQUID] = 1
+            self._fp[K.FP_PMAX], self._fp[K.FP_QMAX] = t.p_max, t.q_max
+            self._fp[K.FP_SGNP:K.FP_SGNP + 9], self._fp[K.FP_SGNQ:K.FP_SGNQ + 9] = t.mirror_signs()
+            tab = (t.P, t.Q, t._iP, t._iQ, np.ascontiguousarray(t._C))
+        else:
+            tab = (np.zeros(2), np.zeros(2), np.ones(1), np.ones(1), np.zeros((1, 1, 16, 10)))
+        self._diag = np.zeros((5, len(self.fz)))
+        self.fz, self.tire_fx, self.tire_fy, self.kappa, self.alpha = self._diag  # views, rewritten every step
+        self.liquid_state = np.zeros(9)
+        self._args = (K.coef_vector(self.tire), ip, wi, self._fp, self.brake_torque, self.slip, d.site_xpos, d.site_xmat,
+                      d.cvel, d.subtree_com, d.qpos, d.qvel, d.sensordata, d.xfrc_applied, d.qfrc_applied, m.body_ipos,
+                      m.body_inertia, m.body_iquat, *tab, self._diag, self.liquid_state)
+        self._coupled = K.coupled
+
+    # steer command (rad) and suspension damping (N s/m per axle): views into the packed parameters
+    @property
+    def steer_cmd(self) -> float:
+        return float(self._fp[K.FP_STEER])
+
+    @steer_cmd.setter
+    def steer_cmd(self, v):
+        self._fp[K.FP_STEER] = v
+
+    @property
+    def D(self) -> np.ndarray:
+        return self._fp[K.FP_D:K.FP_D + N_AXLES]
+
+    @D.setter
+    def D(self, v):
+        self._fp[K.FP_D:K.FP_D + N_AXLES] = v
 
     # --- cargo ----------------------------------------------------------------------------------
     def set_cargo(self, mass_kg, cg_m, inertia6):
@@ -130,30 +177,23 @@ class Vehicle:
         defl = np.maximum(self.r0 - d.site_xpos[self.hub_site][:, 2], 0.0)
         d.qvel[0] = speed_m_s
         d.qvel[self.spin_dof] = speed_m_s / (self.r0 - defl / 3.0)  # free rolling at the effective radius
+        self.slip[:] = 0.0
         mujoco.mj_forward(self.model, d)
 
     # --- forces -------------------------------------------------------------------------------------------
-    def apply_forces(self):
+    def apply_forces(self) -> bool:
+        """All forces of the coming step; False when the state is no longer finite."""
+        if self.compiled:
+            return self._coupled(*self._args)
         d = self.data
+        if not np.all(np.isfinite(d.qpos)):
+            return False
         d.xfrc_applied[:] = 0.0
         d.qfrc_applied[:] = 0.0
-        if self.compiled:
-            K = self._kernel
-            K.wheel_forces(self._coef, d.site_xpos[self.hub_site], d.site_xmat[self.hub_site], d.cvel[self.hub_body],
-                           d.subtree_com[1], d.qvel[self.spin_dof], self._n_tires_f, self.brake_torque, SPIN_EPS,
-                           self._out_f, self._out_t, self._out_spin, self._diag)
-            d.xfrc_applied[self.wheel_body, :3] = self._out_f
-            d.xfrc_applied[self.wheel_body, 3:] = self._out_t
-            d.qfrc_applied[self.spin_dof] += self._out_spin
-            # views of the kernel's output rows, rewritten every step: copy to keep a history
-            self.fz, self.tire_fx, self.tire_fy, self.kappa, self.alpha = self._diag
-            K.suspension_steer(d.qpos, d.qvel, self.bounce_qpos, self.roll_qpos, self.bounce_dof, self.roll_dof,
-                               self.K1, self.K2, self.D, self.half_spacing, self.steer_qpos, self.steer_dof,
-                               self.steer_cmd, STEER_KP, STEER_KD, d.qfrc_applied)
-        else:
-            self._tyres_numpy()
-            self._suspension_steer()
+        self._tyres_numpy()
+        self._suspension_steer()
         self._liquid()
+        return True
 
     def _tyres_numpy(self):
         d = self.data
@@ -179,6 +219,11 @@ class Vehicle:
         den = np.maximum(np.abs(vx), 0.5)
         self.kappa = (omega * r_eff - vx) / den
         self.alpha = np.arctan2(vy, den)
+        if self.relax:
+            sk, sa = relaxation_lengths(self.tire, fz_tire)
+            dt = self.model.opt.timestep
+            self.kappa = self.slip[0] = relax_slip(self.slip[0], self.kappa, vx, sk, dt)
+            self.alpha = self.slip[1] = relax_slip(self.slip[1], self.alpha, vx, sa, dt)
         tf = forces(self.tire, self.kappa, self.alpha, fz_tire)
         n = self.n_tires
         self.fz, self.tire_fx, self.tire_fy = fz_tire * n, tf.fx * n, tf.fy * n
@@ -218,7 +263,7 @@ class Vehicle:
                 self._write_inertia(v[:3], v[3:9])
 
     def step(self):
-        self.apply_forces()
-        mujoco.mj_step(self.model, self.data)
-        if not np.all(np.isfinite(self.data.qpos)):
+        if not self.apply_forces():
             raise TankmjError("simulation", f"diverged at t = {self.data.time:.3f} s")
+        mujoco.mj_step(self.model, self.data)
+
