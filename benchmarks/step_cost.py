@@ -2,10 +2,11 @@
 
     python benchmarks/step_cost.py
 
-bare_us_per_step: mj_step alone (no Python forces); full_us_per_step: the whole coupled step (tyres,
-suspensions, brakes, steering, liquid lookup and inertia update, mj_step); ratio = full / bare in the
-same run; realtime_factor: simulated / wall time of the case-4 T3 scenario (settling included, table
-build excluded), with and without MCAP logging. Goal (issue 4): ratio <= 2.
+bare_us_per_step: mj_step alone (no Python forces) on the same MJCF; full_us_per_step: the whole coupled
+step inside a case-4 T3 run (inputs, tyres, suspensions, brakes, steering, liquid lookup and inertia
+update, mj_step, 100 Hz records and MCAP logging), wall time of the run loop over its steps; ratio =
+full / bare in the same run; realtime_factor: simulated / loop wall time (settling included; the
+one-off liquid-table build and MJCF compile excluded). Goal (issue 4): ratio <= 2.
 """
 
 from __future__ import annotations
@@ -25,37 +26,46 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main():
     scn = load_scenario(ROOT / "scenarios/thesis/case4_T3.toml")
-    veh, table, _ = build(scn)
-    veh.reset(scn.speed_m_s)
-    for _ in range(500):
-        veh.step()
-    n = 3000
-    t0 = time.perf_counter()
-    for _ in range(n):
-        veh.step()
-    full = (time.perf_counter() - t0) / n
     m = mujoco.MjModel.from_xml_string(open(ROOT / "mjcf/tractor_semitrailer.xml").read())
     d = mujoco.MjData(m)
+    n = 5000
+    for _ in range(500):
+        mujoco.mj_step(m, d)
     t0 = time.perf_counter()
     for _ in range(n):
         mujoco.mj_step(m, d)
     bare = (time.perf_counter() - t0) / n
+    veh, table, _ = build(scn)
+    veh.reset(scn.speed_m_s)
+    for _ in range(500):
+        veh.step()
     t0 = time.perf_counter()
-    veh.apply_forces()
-    parts = {}
-    for name, fn in (("apply_forces", veh.apply_forces), ("liquid_lookup", lambda: table.lookup(0.1, -0.05, -1.0))):
-        t0 = time.perf_counter()
-        for _ in range(1000):
-            fn()
-        parts[f"{name}_us"] = (time.perf_counter() - t0) / 1000 * 1e6
-    rt = {}
+    for _ in range(n):
+        veh.step()
+    step_only = (time.perf_counter() - t0) / n
+    t0 = time.perf_counter()
+    for _ in range(n):
+        veh.apply_forces()
+    forces = (time.perf_counter() - t0) / n
+    loops, rt = {}, {}
     for label, out in (("no_log", None), ("mcap", Path(tempfile.mkdtemp()) / "b.mcap")):
         res = run(scn, out=out)
-        sim = scn.settle_s + res["simulated_s"]
-        rt[label] = sim / (res["wall_s"] - table.build_s)
-    print(json.dumps({"bare_us_per_step": bare * 1e6, "full_us_per_step": full * 1e6, "ratio": full / bare,
-                      **parts, "realtime_factor": rt["no_log"], "realtime_factor_with_mcap": rt["mcap"],
-                      "goal_ratio": 2.0}, indent=1))
+        loops[label] = res["timing"]["us_per_step"]
+        rt[label] = (scn.settle_s + res["simulated_s"]) / res["timing"]["loop_s"]
+    full = loops["mcap"]
+    print(json.dumps({
+        "bare_us_per_step": bare * 1e6,
+        "full_us_per_step": full,
+        "ratio": full / (bare * 1e6),
+        "vehicle_step_us": step_only * 1e6,
+        "ratio_without_logging": loops["no_log"] / (bare * 1e6),
+        "forces_and_liquid_us": forces * 1e6,
+        "realtime_factor": rt["mcap"],
+        "realtime_factor_without_logging": rt["no_log"],
+        "goal_ratio": 2.0,
+        "note": "full = the case-4 T3 run loop (inputs, forces, liquid update, mj_step, 100 Hz records and MCAP "
+                "logging) per step; realtime factors exclude the one-off liquid-table build and MJCF compile",
+    }, indent=1))
 
 
 if __name__ == "__main__":

@@ -886,6 +886,64 @@ class RunLog:
             text = ch.null_template % (s, ns, *self._nulls(topic, keys, vals))
         self._add(ch, t_ns, text.encode())
 
+    def row_writer(self, topic: str, keys: Sequence[str], digits: int = 10):
+        """A fast writer for a timeseries topic with fixed fields: ``write(t, values)`` with ``values`` a
+        sequence of floats in the order of ``keys`` (no dict per message). ``digits`` significant digits
+        (17 round-trips a double; 10 is ~1e-10 relative and formats twice as fast). Non-finite values go
+        through :meth:`timeseries`'s null path."""
+        keys = tuple(keys)
+        ch = self._new_timeseries(topic, {k: 0.0 for k in keys})
+        names = [json.dumps(k).replace("%", "%%") for k in keys]
+        fast = '{"timestamp":{"sec":%d,"nsec":%d}' + "".join(f",{n}:%.{int(digits)}g" for n in names) + "}"
+        add, isfinite, fsum = self._add, math.isfinite, math.fsum
+
+        def write(t: float, values) -> None:
+            if self._closed:
+                self._check_open()
+            t_ns = round(t * 1e9)
+            s, ns = divmod(t_ns, 1_000_000_000)
+            if isfinite(fsum(values)):
+                add(ch, t_ns, (fast % (s, ns, *values)).encode())
+            else:
+                self.timeseries(topic, t, dict(zip(keys, map(float, values))))
+
+        return write
+
+    def frames_writer(self, pairs: Sequence[tuple[str, str]], topic: str = "/tf", digits: int = 10):
+        """A fast writer of ``foxglove.FrameTransforms`` for fixed (parent, child) frame pairs:
+        ``write(t, values)`` with 7 floats per pair (translation x, y, z; quaternion w, x, y, z, MuJoCo
+        order). A message holding NaN/inf is dropped (counted in ``dropped``), as :meth:`frames` does."""
+        ch = self._foxglove(topic, "foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA)
+        g = f"%.{int(digits)}g"
+        parts = []
+        for parent, child in pairs:
+            parts.append('{"timestamp":{"sec":%%d,"nsec":%%d},"parent_frame_id":%s,"child_frame_id":%s,'
+                         % (json.dumps(_string_value(parent, f"{topic}.parent")).replace("%", "%%"),
+                            json.dumps(_string_value(child, f"{topic}.child")).replace("%", "%%"))
+                         + f'"translation":{{"x":{g},"y":{g},"z":{g}}},"rotation":{{"x":{g},"y":{g},"z":{g},"w":{g}}}}}')
+        template = '{"transforms":[' + ",".join(parts) + "]}"
+        n = len(pairs)
+        add, isfinite, fsum = self._add, math.isfinite, math.fsum
+
+        def write(t: float, values) -> bool:
+            if self._closed:
+                self._check_open()
+            if len(values) != 7 * n:
+                raise TankmjError(f"{topic}.values", f"needs 7 numbers per frame pair ({7 * n}), got {len(values)}")
+            if not isfinite(fsum(values)):
+                self._drop(topic, "a translation or rotation")
+                return False
+            t_ns = round(t * 1e9)
+            s, ns = divmod(t_ns, 1_000_000_000)
+            args = []
+            for k in range(n):
+                x, y, z, qw, qx, qy, qz = values[7 * k:7 * k + 7]
+                args += (s, ns, x, y, z, qx, qy, qz, qw)
+            add(ch, t_ns, (template % tuple(args)).encode())
+            return True
+
+        return write
+
     def _new_timeseries(self, topic: str, values: Mapping[str, Any]) -> _Channel:
         if not isinstance(topic, str) or not topic:
             raise TankmjError("topic", f"must be a non-empty string, got {topic!r}")

@@ -18,16 +18,21 @@ import sys
 import time
 
 import numpy as np
+from scipy.signal import lfilter
 
 from .. import metrics
 from ..errors import TankmjError
 from ..liquid.solve import LiquidSolver
 from ..liquid.table import LiquidTable
 from ..vehicle.model import Vehicle
-from ..log import transform
 from .scenario import Scenario
 
 RECORD_EVERY_S = 0.01  # record and log at 100 Hz
+VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
+                  "roll_trailer_deg", "articulation_deg", "ltr", "ax_trailer_g", "pitch_trailer_deg", "yaw_tractor_deg",
+                  "yaw_rate_tractor_deg_s", "x_m", "y_m", "x_axle5_m", "y_axle5_m")
+LIQUID_FIELDS = ("cg_x_m", "cg_y_m", "cg_z_m", "shift_x_m", "shift_y_m", "shift_z_m", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2",
+                 "Ixy_kgm2", "Ixz_kgm2", "Iyz_kgm2", "roll_moment_kNm", "pitch_moment_kNm")
 SETTLE_DAMPING_FACTOR = 10.0
 
 
@@ -80,57 +85,72 @@ def run(scn: Scenario, out=None, progress=None) -> dict:
         log.__enter__()
     if log is not None:
         _log_scene(log, veh, tank)
-    bodies = {n: m.body(n).id for n in ("tractor", "trailer", "liquid")}
-    rec = {k: [] for k in ("t", "fz", "steer", "pressure", "speed", "ay1", "ay2", "roll1", "roll2", "artic", "liquid")}
+    b_tractor, b_liquid, axle5 = m.body("tractor").id, m.body("liquid").id, m.body("axle5").id
+    a_tk = veh.accel_adr
+    static = table.lookup(0.0, 0.0, -1.0)
+    rec = {"t": [], "fz": [], "v": [], "liquid": []}
+    if log is not None:
+        names = metrics.wheel_set_names()
+        w_vehicle = log.row_writer("/vehicle", VEHICLE_FIELDS)
+        w_wheels = log.row_writer("/wheels", [f"fz_{n}_kN" for n in names] + [f"dlf_{n}" for n in names])
+        w_liquid = log.row_writer("/liquid", LIQUID_FIELDS)
+        w_tyres = log.row_writer("/tyres", [f"kappa_{n}" for n in names] + [f"alpha_{n}_deg" for n in names]
+                                 + [f"fx_{n}_kN" for n in names] + [f"fy_{n}_kN" for n in names])
+        w_tf = log.frames_writer([("world", "tractor"), ("world", "trailer"), ("world", "tank"), ("tank", "liquid_cg")])
     status, message = "completed", ""
     pressure = 0.0
+    t = 0.0
+    steps = 0
+    t_loop = time.perf_counter()
     try:
         veh.D = D0 * SETTLE_DAMPING_FACTOR
         for _ in range(n_settle):
             veh.step()
         veh.D = D0
-        t0 = d.time
+        # the inputs over the whole run, computed once: steer angle, and the chamber pressure (treadle
+        # pressure after the transport lag, through the first-order rise, exact for a sampled input)
+        t_in = np.arange(n_run) * dt
+        steer_in = np.asarray(scn.steer(t_in), float)
+        treadle = np.asarray(scn.brake(t_in - lag), float)
+        chamber = lfilter([1.0 - math.exp(-dt / tau)], [1.0, -math.exp(-dt / tau)], treadle)
+        brake_in = np.maximum(chamber - p_out, 0.0)
+        bt = veh.brake_torque
         for i in range(n_run):
-            t = d.time - t0
-            veh.steer_cmd = float(scn.steer(t))
-            treadle = float(scn.brake(t - lag))
-            pressure += (treadle - pressure) * (1.0 - math.exp(-dt / tau))
-            veh.brake_torque[:] = gain * max(pressure - p_out, 0.0)
+            t = i * dt
+            veh.steer_cmd = steer_in[i]
+            np.multiply(gain, brake_in[i], out=bt)
+            pressure = chamber[i]
             veh.step()
+            steps = i + 1
             if i % every == 0:
-                r1 = _roll_pitch_yaw(d.qpos[3:7])[0]
-                q2 = d.xquat[trailer]
-                r2 = _roll_pitch_yaw(q2)[0]
-                v = {
-                    "speed_kmh": 3.6 * math.hypot(d.qvel[0], d.qvel[1]), "steer_deg": math.degrees(veh.steer_cmd),
-                    "chamber_pressure_kPa": pressure / 1e3, "ay_tractor_g": _lateral_g(d, a_tr, s_tr),
-                    "ay_trailer_g": _lateral_g(d, a_tl, s_tl), "roll_tractor_deg": math.degrees(r1),
-                    "roll_trailer_deg": math.degrees(r2), "articulation_deg": math.degrees(d.qpos[yaw_q]),
-                    "ltr": float(metrics.ltr(veh.fz)),
-                }
+                r1, _, yaw1 = _roll_pitch_yaw(d.qpos[3:7])
+                r2, p2, _ = _roll_pitch_yaw(d.xquat[trailer])
+                fz = veh.fz.copy()
+                ltr_now = float(metrics.ltr(fz))
+                rear = d.xpos[axle5]
+                vrow = [3.6 * math.hypot(d.qvel[0], d.qvel[1]), math.degrees(steer_in[i]), pressure / 1e3,
+                        _lateral_g(d, a_tr, s_tr), _lateral_g(d, a_tl, s_tl), math.degrees(r1), math.degrees(r2),
+                        math.degrees(d.qpos[yaw_q]), ltr_now, _longitudinal_g(d, a_tl, s_tl), math.degrees(p2),
+                        math.degrees(yaw1), math.degrees(d.qvel[5]), float(d.qpos[0]), float(d.qpos[1]),
+                        float(rear[0]), float(rear[1])]
+                liq = veh.liquid_state if scn.liquid else static
+                f_body = -d.sensordata[a_tk:a_tk + 3] * table.mass_kg  # the liquid's body force, tank frame
+                cg = liq[:3]
+                mx = cg[1] * f_body[2] - cg[2] * f_body[1]
+                my = cg[2] * f_body[0] - cg[0] * f_body[2]
+                lrow = [*cg.tolist(), *(cg - table.static_cg_m).tolist(), *liq[3:9].tolist(), mx / 1e3, my / 1e3]
                 rec["t"].append(t)
-                rec["fz"].append(veh.fz.copy())
-                for k, key in (("steer", "steer_deg"), ("pressure", "chamber_pressure_kPa"), ("speed", "speed_kmh"),
-                               ("ay1", "ay_tractor_g"), ("ay2", "ay_trailer_g"), ("roll1", "roll_tractor_deg"),
-                               ("roll2", "roll_trailer_deg"), ("artic", "articulation_deg")):
-                    rec[k].append(v[key])
-                rec["liquid"].append(veh.liquid_state[:3].copy())
+                rec["fz"].append(fz)
+                rec["v"].append(vrow)
+                rec["liquid"].append(lrow)
                 if log is not None:
-                    log.timeseries("/vehicle", t, v)
-                    dl = metrics.dlf(veh.fz)
-                    log.timeseries("/wheels", t, {**{f"fz_{n}_kN": f / 1e3 for n, f in zip(metrics.wheel_set_names(), veh.fz)},
-                                                  **{f"dlf_{n}": x for n, x in zip(metrics.wheel_set_names(), dl)}})
-                    cg = veh.liquid_state
-                    log.timeseries("/liquid", t, {"cg_x_m": cg[0], "cg_y_m": cg[1], "cg_z_m": cg[2], "Ixx_kgm2": cg[3],
-                                                  "Iyy_kgm2": cg[4], "Izz_kgm2": cg[5]})
-                    names = metrics.wheel_set_names()
-                    log.timeseries("/tyres", t, {**{f"kappa_{n}": x for n, x in zip(names, veh.kappa)},
-                                                 **{f"alpha_{n}_deg": math.degrees(x) for n, x in zip(names, veh.alpha)},
-                                                 **{f"fx_{n}_kN": x / 1e3 for n, x in zip(names, veh.tire_fx)},
-                                                 **{f"fy_{n}_kN": x / 1e3 for n, x in zip(names, veh.tire_fy)}})
-                    log.frames(t, [_frame(d, "world", n, b) for n, b in bodies.items() if n != "liquid"]
-                               + [_frame(d, "world", "tank", bodies["liquid"]),
-                                  transform("tank", "liquid_cg", tuple(float(x) for x in cg[:3]))])
+                    w_vehicle(t, vrow)
+                    w_wheels(t, (fz / 1e3).tolist() + metrics.dlf(fz).tolist())
+                    w_liquid(t, lrow)
+                    w_tyres(t, veh.kappa.tolist() + np.degrees(veh.alpha).tolist() + (veh.tire_fx / 1e3).tolist()
+                            + (veh.tire_fy / 1e3).tolist())
+                    w_tf(t, [*d.xpos[b_tractor], *d.xquat[b_tractor], *d.xpos[trailer], *d.xquat[trailer],
+                             *d.xpos[b_liquid], *d.xquat[b_liquid], *cg, 1.0, 0.0, 0.0, 0.0])
                 if scn.end.wheel_lift_off and np.any(veh.fz <= 0.0):
                     status, message = "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s"
                     break
@@ -146,25 +166,34 @@ def run(scn: Scenario, out=None, progress=None) -> dict:
     except TankmjError as e:
         status, message = "diverged", str(e)
     finally:
+        loop_s = time.perf_counter() - t_loop
         if log is not None:
             log.__exit__(None, None, None)
     fz = np.array(rec["fz"]) if rec["fz"] else np.zeros((0, 10))
     out_metrics = {}
     if len(fz):
+        V = np.array(rec["v"])
+        col = {k: V[:, j] for j, k in enumerate(VEHICLE_FIELDS)}
+        Lq = np.array(rec["liquid"])
+        lcol = {k: Lq[:, j] for j, k in enumerate(LIQUID_FIELDS)}
+        ay1, ay2 = col["ay_tractor_g"], col["ay_trailer_g"]
         out_metrics = metrics.peaks(fz)
-        ay1, ay2 = np.array(rec["ay1"]), np.array(rec["ay2"])
         out_metrics.update({
             "ay_tractor_peak_g": float(np.max(np.abs(ay1))), "ay_trailer_peak_g": float(np.max(np.abs(ay2))),
             "rwa": metrics.rar(ay1, ay2) if np.max(np.abs(ay1)) > 1e-3 else None,
-            "articulation_peak_deg": float(np.max(np.abs(rec["artic"]))),
-            "roll_tractor_peak_deg": float(np.max(np.abs(rec["roll1"]))),
-            "roll_trailer_peak_deg": float(np.max(np.abs(rec["roll2"]))),
-            "speed_end_kmh": float(rec["speed"][-1]),
-            "liquid_shift_peak_m": np.max(np.abs(np.array(rec["liquid"]) - table.static_cg_m), axis=0).tolist(),
+            "articulation_peak_deg": float(np.max(np.abs(col["articulation_deg"]))),
+            "roll_tractor_peak_deg": float(np.max(np.abs(col["roll_tractor_deg"]))),
+            "roll_trailer_peak_deg": float(np.max(np.abs(col["roll_trailer_deg"]))),
+            "speed_end_kmh": float(col["speed_kmh"][-1]),
+            "ax_trailer_min_g": float(np.min(col["ax_trailer_g"])),
+            "liquid_shift_peak_m": np.max(np.abs(Lq[:, 3:6]), axis=0).tolist(),
+            "liquid_roll_moment_peak_kNm": float(np.max(np.abs(lcol["roll_moment_kNm"]))),
+            "liquid_pitch_moment_peak_kNm": float(np.max(np.abs(lcol["pitch_moment_kNm"]))),
         })
     wall = time.perf_counter() - t_wall
     return {"scenario": scn.name, "status": status, "message": message, "simulated_s": float(rec["t"][-1]) if rec["t"] else 0.0,
-            "wall_s": wall, "metrics": out_metrics, "log": str(out) if out else None}
+            "wall_s": wall, "metrics": out_metrics, "log": str(out) if out else None,
+            "timing": {"loop_s": loop_s, "steps": n_settle + steps, "us_per_step": loop_s / max(n_settle + steps, 1) * 1e6}}
 
 
 def _lateral_g(d, adr, site):
@@ -180,10 +209,15 @@ def _lateral_g(d, adr, site):
     return float((-vy * a[0] + vx * a[1]) / n / 9.80665)
 
 
-def _frame(d, parent, child, body):
-    from ..log import transform
-
-    return transform(parent, child, tuple(float(x) for x in d.xpos[body]), tuple(float(x) for x in d.xquat[body]))
+def _longitudinal_g(d, adr, site):
+    """Longitudinal acceleration (g) of a unit's cg along the combination's velocity, in the road plane
+    (negative when braking)."""
+    a = d.site_xmat[site].reshape(3, 3) @ d.sensordata[adr:adr + 3]
+    vx, vy = d.qvel[0], d.qvel[1]
+    n = math.hypot(vx, vy)
+    if n < 1e-9:
+        return 0.0
+    return float((vx * a[0] + vy * a[1]) / n / 9.80665)
 
 
 def _log_scene(log, veh, tank):
