@@ -4,6 +4,11 @@
                        [--density RHO] [--json] [--mesh FILE.stl|.obj]
     tankmj tank --list
     tankmj loadshift T1 T2 T3 T4 --fill 0.3 0.6 0.9 --out FILE.png
+    tankmj optimize pitch|roll|table-2-1|table-2-2|table-2-3 ...
+    tankmj run SCENARIO [--out RUN.mcap] [--set KEY=VALUE ...] [--json]
+    tankmj log RUN.mcap | report RUN.mcap [--out DIR] | compare A.mcap B.mcap ... --out DIR
+    tankmj validate [--out DIR] [--json]
+    tankmj sweep SWEEP.toml --out DIR [--workers N] [--engine ...] [--dask ADDRESS] | sweep-report DIR
 
 A user mistake prints one line naming the field and what is allowed, and
 exits with status 2.
@@ -55,13 +60,35 @@ def _build_parser():
     ls.add_argument("--density", type=float, default=None, help="liquid density in kg/m^3")
     ls.add_argument("--out", required=True, help="output PNG")
     ls.add_argument("--csv", help="also write the numbers as CSV")
-    rn = sub.add_parser("run", help="headless vehicle run of a scenario, logged to MCAP (work in progress: issue 4)")
+    rn = sub.add_parser("run", help="headless vehicle run of a scenario, logged to MCAP")
     rn.add_argument("scenario", help="scenario .toml (see scenarios/)")
     rn.add_argument("--out", help="MCAP log to write (opens in Foxglove)")
     rn.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key (repeatable)")
     rn.add_argument("--json", action="store_true", help="print one JSON object")
     lg = sub.add_parser("log", help="what an MCAP run log holds")
     lg.add_argument("file")
+    rp = sub.add_parser("report", help="PNG plots and a peaks summary read back from a run log")
+    rp.add_argument("file", help="run log (.mcap) written by tankmj run")
+    rp.add_argument("--out", default=None, help="folder for the plots (default: next to the log)")
+    cp = sub.add_parser("compare", help="overlay several run logs (e.g. the five tanks) with a table of peaks")
+    cp.add_argument("files", nargs="+", help="run logs (.mcap)")
+    cp.add_argument("--out", required=True, help="folder for the plots and the table")
+    cp.add_argument("--labels", nargs="+", help="one label per log (default: the scenario names)")
+    va = sub.add_parser("validate", help="compare with the thesis's DLF/LTR results (as stated, and calibrated)")
+    va.add_argument("--out", help="folder for validation.md, its tables and plots (e.g. docs/)")
+    va.add_argument("--json", action="store_true", help="print one JSON object")
+    va.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
+    va.add_argument("--recalibrate", action="store_true", help="find the calibrated steer again by root-finding")
+    sw = sub.add_parser("sweep", help="run a sweep file (tanks x fills x inputs ...) into a resumable results table")
+    sw.add_argument("sweep", help="sweep .toml (see scenarios/sweeps/)")
+    sw.add_argument("--out", required=True, help="results folder (rerunning resumes it)")
+    sw.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
+    sw.add_argument("--engine", choices=("serial", "processes", "batch"), default="processes")
+    sw.add_argument("--dask", metavar="ADDRESS", help="send the runs to a dask.distributed scheduler ('local' starts one)")
+    sw.add_argument("--keep-logs", action="store_true", help="keep each run's MCAP log in OUT/logs/")
+    sw.add_argument("--restart", action="store_true", help="discard earlier results in OUT")
+    sr = sub.add_parser("sweep-report", help="PNG maps from a sweep's results")
+    sr.add_argument("dir", help="the sweep's results folder")
 
     op = sub.add_parser("optimize", help="tank shape optimisation (SQP): pitch plane, roll plane, thesis tables")
     osub = op.add_subparsers(dest="what", parser_class=_Parser)
@@ -380,6 +407,60 @@ def cmd_run(a):
     return 0
 
 
+def cmd_report(a):
+    from .report.runplots import report
+
+    out = Path(a.out) if a.out else Path(a.file).with_suffix("")
+    res = report(a.file, out)
+    print(f"wrote {len(res['files'])} files to {out}")
+    return 0
+
+
+def cmd_compare(a):
+    from .report.runplots import compare
+
+    res = compare(a.files, Path(a.out), labels=a.labels)
+    print(f"wrote {len(res['files'])} files to {a.out}")
+    md = [f for f in res["files"] if str(f).endswith(".md")]
+    if md:
+        print(Path(md[0]).read_text())
+    return 0
+
+
+def cmd_validate(a):
+    from .report.validate import validate
+
+    res = validate(out=Path(a.out) if a.out else None, workers=a.workers, recalibrate=a.recalibrate,
+                   progress=None if a.json else _stderr)
+    if a.json:
+        print(json.dumps(res))
+    else:
+        print(res["text"])
+    return 0
+
+
+def cmd_sweep(a):
+    from .sim.sweep import run_sweep
+
+    res = run_sweep(a.sweep, a.out, workers=a.workers, engine=a.engine, dask=a.dask, keep_logs=a.keep_logs,
+                    progress=True, restart=a.restart)
+    print(json.dumps({k: v for k, v in res.items() if not isinstance(v, (list, dict)) or k == "counts"}, default=str))
+    return 0
+
+
+def cmd_sweep_report(a):
+    from .sim.sweep import sweep_report
+
+    files = sweep_report(a.dir)
+    for f in files:
+        print(f)
+    return 0
+
+
+def _stderr(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
 def cmd_log(a):
     from .log import read_metadata, read_run
 
@@ -394,7 +475,7 @@ def cmd_log(a):
         keys = ", ".join(sorted(rec)[:8])
         print(f"  metadata {name}: {keys}{' ...' if len(rec) > 8 else ''}")
         if name == "run_status":
-            print(f"    status: {rec.get('status')}")
+            print(f"    log: {rec.get('status')}; simulation: {rec.get('simulation', '?')} {rec.get('simulation_message', '')}".rstrip())
     return 0
 
 
@@ -410,6 +491,16 @@ def main(argv=None) -> int:
             return cmd_run(a)
         if a.cmd == "log":
             return cmd_log(a)
+        if a.cmd == "report":
+            return cmd_report(a)
+        if a.cmd == "compare":
+            return cmd_compare(a)
+        if a.cmd == "validate":
+            return cmd_validate(a)
+        if a.cmd == "sweep":
+            return cmd_sweep(a)
+        if a.cmd == "sweep-report":
+            return cmd_sweep_report(a)
         if a.cmd == "optimize":
             return cmd_optimize(a, "tankmj " + " ".join(sys.argv[1:] if argv is None else argv))
         parser.print_help()

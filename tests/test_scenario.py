@@ -24,7 +24,7 @@ from tankmj.sim.scenario import Scenario, apply_overrides, load_scenario, scenar
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"
-SHIPPED = sorted(SCEN.rglob("*.toml"))
+SHIPPED = sorted(p for p in SCEN.rglob("*.toml") if "sweeps" not in p.relative_to(SCEN).parts)  # sweeps are not scenarios
 CASE = SCEN / "thesis" / "case4_T3.toml"
 
 BASE = """
@@ -53,7 +53,7 @@ def raises_field(field, fn, *args, **kw):
 
 
 def test_shipped_scenarios_are_all_there():
-    names = {p.relative_to(SCEN).as_posix() for p in SHIPPED}
+    names = {p.relative_to(SCEN).as_posix() for p in SHIPPED if p.parent.name != "standard"}
     cases = ["case1_T5_steer0.5", "case1_T5_steer1.0", "case2_T5_brake10", "case2_T5_brake30",
              "case3_T5_fill70_steer0.5", "case3_T5_fill70_steer1.0"] + [f"case4_T{i}" for i in range(1, 6)]
     expected = {"static.toml"} | {f"thesis/{c}.toml" for c in cases} | {f"thesis/{c}_solid.toml" for c in cases}

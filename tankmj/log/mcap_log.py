@@ -811,6 +811,8 @@ class RunLog:
         #: per frames/scene topic: number of messages dropped for holding NaN/inf
         self.dropped: dict[str, int] = {}
         self.message_count = 0
+        #: extra fields for the run_status record (e.g. how the simulation ended), written at close
+        self.extra_status: dict[str, Any] = {}
         self._channels: dict[str, _Channel] = {}
         try:
             umask = os.umask(0o022)
@@ -1086,6 +1088,7 @@ class RunLog:
         if self._closed:
             return
         status = {"status": "ok", "messages": str(self.message_count)}
+        status.update({str(k): _meta_str(v) for k, v in self.extra_status.items() if k not in status})
         if exc is not None:
             status["status"] = "failed" if isinstance(exc, Exception) else "interrupted"
             status["exception"] = f"{type(exc).__name__}: {exc}"

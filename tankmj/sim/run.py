@@ -28,6 +28,8 @@ from ..vehicle.model import Vehicle
 from .scenario import Scenario
 
 RECORD_EVERY_S = 0.01  # record and log at 100 Hz
+DRIVE_AXLES = (1, 2)  # tractor tandem (0-based), driven when the scenario holds its speed
+HOLD_TAU_S = 2.0  # assumed: speed-hold time constant (PI, critically damped), slow against the manoeuvres
 VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
                   "roll_trailer_deg", "articulation_deg", "ltr", "ax_trailer_g", "pitch_trailer_deg", "yaw_tractor_deg",
                   "yaw_rate_tractor_deg_s", "x_m", "y_m", "x_axle5_m", "y_axle5_m")
@@ -58,7 +60,9 @@ def build(scn: Scenario, progress=None):
     return veh, table, tank
 
 
-def run(scn: Scenario, out=None, progress=None) -> dict:
+def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
+    """Run a scenario; the result holds status, metrics and timing, and with ``records`` the 100 Hz
+    records as arrays (``t``, ``fz`` (n, 10), the /vehicle and /liquid fields by name)."""
     t_wall = time.perf_counter()
     veh, table, tank = build(scn, progress)
     m, d = veh.model, veh.data
@@ -80,13 +84,14 @@ def run(scn: Scenario, out=None, progress=None) -> dict:
     if out is not None:
         from ..log import RunLog
 
-        log = RunLog(out, metadata={"scenario": scn.as_dict(), "tank_volume_m3": tank.volume,
+        log = RunLog(out, metadata={"scenario": scn.as_dict(), "overrides": list(scn.overrides), "tank_volume_m3": tank.volume,
                                     "liquid_table": table.summary(), "vehicle": veh.p.name})
         log.__enter__()
     if log is not None:
         _log_scene(log, veh, tank)
     b_tractor, b_liquid, axle5 = m.body("tractor").id, m.body("liquid").id, m.body("axle5").id
     a_tk = veh.accel_adr
+    veh_mass = float(m.body_subtreemass[1])
     static = table.lookup(0.0, 0.0, -1.0)
     rec = {"t": [], "fz": [], "v": [], "liquid": []}
     if log is not None:
@@ -115,8 +120,11 @@ def run(scn: Scenario, out=None, progress=None) -> dict:
         chamber = lfilter([1.0 - math.exp(-dt / tau)], [1.0, -math.exp(-dt / tau)], treadle)
         brake_in = np.maximum(chamber - p_out, 0.0)
         bt = veh.brake_torque
+        drive = veh.drive_torque
+        drive_sides = np.isin(veh.wheel_axle, DRIVE_AXLES)
+        v_hold, e_int = scn.speed_m_s, 0.0
         for i in range(n_run):
-            t = i * dt
+            t = (i + 1) * dt  # the time of the state after this step (what a record holds)
             veh.steer_cmd = steer_in[i]
             np.multiply(gain, brake_in[i], out=bt)
             pressure = chamber[i]
@@ -128,6 +136,14 @@ def run(scn: Scenario, out=None, progress=None) -> dict:
                 fz = veh.fz.copy()
                 ltr_now = float(metrics.ltr(fz))
                 rear = d.xpos[axle5]
+                if scn.hold_speed:  # PI drive torque on the tractor tandem, off while braking (100 Hz)
+                    err = v_hold - math.hypot(d.qvel[0], d.qvel[1])
+                    if brake_in[i] > 0.0:
+                        drive[:] = 0.0
+                    else:
+                        e_int += err * every * dt
+                        tq = max(0.0, veh_mass * veh.r0 * (err / HOLD_TAU_S + e_int / HOLD_TAU_S**2 / 4))
+                        drive[:] = np.where(drive_sides, tq / drive_sides.sum(), 0.0)
                 vrow = [3.6 * math.hypot(d.qvel[0], d.qvel[1]), math.degrees(steer_in[i]), pressure / 1e3,
                         _lateral_g(d, a_tr, s_tr), _lateral_g(d, a_tl, s_tl), math.degrees(r1), math.degrees(r2),
                         math.degrees(d.qpos[yaw_q]), ltr_now, _longitudinal_g(d, a_tl, s_tl), math.degrees(p2),
@@ -168,7 +184,9 @@ def run(scn: Scenario, out=None, progress=None) -> dict:
     finally:
         loop_s = time.perf_counter() - t_loop
         if log is not None:
-            log.__exit__(None, None, None)
+            log.extra_status = {"simulation": status, "simulation_message": message,
+                                "simulated_s": float(rec["t"][-1]) if rec["t"] else 0.0}
+            log.close(sys.exc_info()[1])
     fz = np.array(rec["fz"]) if rec["fz"] else np.zeros((0, 10))
     out_metrics = {}
     if len(fz):
@@ -190,9 +208,20 @@ def run(scn: Scenario, out=None, progress=None) -> dict:
             "liquid_roll_moment_peak_kNm": float(np.max(np.abs(lcol["roll_moment_kNm"]))),
             "liquid_pitch_moment_peak_kNm": float(np.max(np.abs(lcol["pitch_moment_kNm"]))),
         })
+        if status == "wheel_lift_off":
+            # the lateral acceleration of the unit whose wheel lifted, at the lift-off record (quasi-static
+            # only when the input was slow: see scenarios/standard/rollover_threshold.toml)
+            k = int(np.argmin(fz[-1]))
+            unit = "tractor" if veh.wheel_axle[k] < 3 else "trailer"
+            out_metrics["lift_off_wheel"] = metrics.wheel_set_names()[k]
+            out_metrics["lift_off_unit"] = unit
+            out_metrics["rollover_threshold_g"] = float(abs(col[f"ay_{unit}_g"][-1]))
+            out_metrics["lift_off_t_s"] = float(rec["t"][-1])
     wall = time.perf_counter() - t_wall
     return {"scenario": scn.name, "status": status, "message": message, "simulated_s": float(rec["t"][-1]) if rec["t"] else 0.0,
             "wall_s": wall, "metrics": out_metrics, "log": str(out) if out else None,
+            **({"records": {"t": np.array(rec["t"]), "fz": fz, **{k: V[:, j] for j, k in enumerate(VEHICLE_FIELDS)},
+                            **{k: Lq[:, j] for j, k in enumerate(LIQUID_FIELDS)}}} if records and len(fz) else {}),
             "timing": {"loop_s": loop_s, "steps": n_settle + steps, "us_per_step": loop_s / max(n_settle + steps, 1) * 1e6}}
 
 

@@ -13,6 +13,8 @@ A scenario is a TOML file::
     duration_s = 12               # run time after settling, (0, 600]
     timestep_s = 1e-3             # [1e-4, 1e-2] (default 1e-3)
     settle_s = 2.0                # settling on the springs before the inputs start (default 2)
+    hold_speed = false            # a drive torque on the tractor's tandem holds the initial speed while
+                                  # the brakes are off (default false: the vehicle coasts, as the thesis's)
 
     [steer]                       # see tankmj.sim.inputs
     kind = "ramp_step"
@@ -61,7 +63,7 @@ THESIS_VEHICLE = "thesis"
 
 TOP_KEYS = (
     "name", "description", "source", "vehicle", "tank", "fill", "density_kg_m3", "cargo",
-    "speed_kmh", "duration_s", "timestep_s", "settle_s", "steer", "brake", "end",
+    "speed_kmh", "duration_s", "timestep_s", "settle_s", "hold_speed", "steer", "brake", "end",
 )
 TABLE_KEYS = ("steer", "brake", "end")
 END_KEYS = ("wheel_lift_off", "max_roll_deg", "min_speed_kmh")
@@ -74,6 +76,7 @@ DEFAULTS = {
     "cargo": "liquid",
     "timestep_s": 1e-3,
     "settle_s": 2.0,
+    "hold_speed": False,
 }
 END_DEFAULTS = {"wheel_lift_off": True, "max_roll_deg": 30.0, "min_speed_kmh": 1.0}
 
@@ -126,6 +129,7 @@ class Scenario:
     end: EndConditions
     description: str = ""
     source: str = ""
+    hold_speed: bool = False
     path: Path | None = None
     overrides: tuple[str, ...] = ()
     resolved: dict = field(default_factory=dict, repr=False, compare=False)
@@ -292,6 +296,9 @@ def scenario_from_dict(data: dict, base_dir: str | Path | None = None, name: str
     res["duration_s"] = _num(d, "duration_s", 0.0, 600.0, lo_open=True)
     res["timestep_s"] = _num(d, "timestep_s", 1e-4, 1e-2)
     res["settle_s"] = _num(d, "settle_s", 0.0, 60.0)
+    if not isinstance(d["hold_speed"], bool):
+        raise TankmjError("hold_speed", f"must be true or false, got {d['hold_speed']!r}")
+    res["hold_speed"] = d["hold_speed"]
 
     steer, res["steer"] = parse_steer(d.get("steer", {"kind": "none"}), "steer")
     brake, res["brake"] = parse_brake(d.get("brake", {"kind": "none"}), "brake")
@@ -318,7 +325,7 @@ def scenario_from_dict(data: dict, base_dir: str | Path | None = None, name: str
         density_kg_m3=res["density_kg_m3"], cargo=res["cargo"], speed_kmh=res["speed_kmh"],
         duration_s=res["duration_s"], timestep_s=res["timestep_s"], settle_s=res["settle_s"],
         steer=steer, brake=brake, end=end, description=res["description"], source=res["source"],
-        path=path, overrides=tuple(overrides), resolved=res,
+        path=path, overrides=tuple(overrides), resolved=res, hold_speed=res["hold_speed"],
     )
 
 

@@ -162,7 +162,7 @@ WI_HUB_SITE, WI_HUB_BODY, WI_WHEEL_BODY, WI_SPIN_DOF = 0, 1, 2, 3  # rows of the
 
 
 @njit(cache=True)
-def _wheels(c, wi, fp, relax, brake, slip, site_xpos, site_xmat, cvel, root_com, qvel, xfrc, qfrc, diag):
+def _wheels(c, wi, fp, relax, brake, drive, slip, site_xpos, site_xmat, cvel, root_com, qvel, xfrc, qfrc, diag):
     r0 = c[_UNLOADED_RADIUS]
     kz = c[_VERTICAL_STIFFNESS] * c[_LCZ]
     cz = c[_VERTICAL_DAMPING]
@@ -211,7 +211,7 @@ def _wheels(c, wi, fp, relax, brake, slip, site_xpos, site_xmat, cvel, root_com,
         xfrc[wb, 3] = -dz * Fy
         xfrc[wb, 4] = dz * Fx
         xfrc[wb, 5] = mz
-        qfrc[sd] -= brake[i] * min(max(omega / spin_eps, -1.0), 1.0)
+        qfrc[sd] += drive[i] - brake[i] * min(max(omega / spin_eps, -1.0), 1.0)
         diag[0, i], diag[1, i], diag[2, i], diag[3, i], diag[4, i] = fz, fx, fy, kappa, alpha
 
 
@@ -345,7 +345,7 @@ def _liquid(ip, fp, sensordata, body_ipos, body_inertia, body_iquat, tP, tQ, tiP
 
 
 @njit(cache=True)
-def coupled(coef, ip, wi, fp, brake, slip, site_xpos, site_xmat, cvel, subtree_com, qpos, qvel, sensordata,
+def coupled(coef, ip, wi, fp, brake, drive, slip, site_xpos, site_xmat, cvel, subtree_com, qpos, qvel, sensordata,
             xfrc, qfrc, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, diag, liq):
     """All forces of one step, written into ``xfrc`` (xfrc_applied) and ``qfrc`` (qfrc_applied), and the
     liquid body's inertial frame; returns False (writing nothing) when the state is not finite."""
@@ -354,7 +354,7 @@ def coupled(coef, ip, wi, fp, brake, slip, site_xpos, site_xmat, cvel, subtree_c
             return False
     xfrc[:, :] = 0.0
     qfrc[:] = 0.0
-    _wheels(coef, wi, fp, ip[IP_RELAX] != 0, brake, slip, site_xpos, site_xmat, cvel, subtree_com[1], qvel,
+    _wheels(coef, wi, fp, ip[IP_RELAX] != 0, brake, drive, slip, site_xpos, site_xmat, cvel, subtree_com[1], qvel,
             xfrc, qfrc, diag)
     _suspension_steer_packed(ip, fp, qpos, qvel, qfrc)
     if ip[IP_USE_LIQUID] != 0:

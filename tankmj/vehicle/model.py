@@ -90,6 +90,7 @@ class Vehicle:
         self.kappa = np.zeros(n)
         self.alpha = np.zeros(n)
         self.brake_torque = np.zeros(n)
+        self.drive_torque = np.zeros(n)  # N m on each wheel spin, driving forward
         self.liquid_state = np.zeros(9)
         # slip relaxation (first order, lengths from the tyre file) when the file gives the lengths
         self.relax = self.tire.has_relaxation if relax is None else bool(relax)
@@ -129,7 +130,7 @@ class Vehicle:
         self._diag = np.zeros((5, len(self.fz)))
         self.fz, self.tire_fx, self.tire_fy, self.kappa, self.alpha = self._diag  # views, rewritten every step
         self.liquid_state = np.zeros(9)
-        self._args = (K.coef_vector(self.tire), ip, wi, self._fp, self.brake_torque, self.slip, d.site_xpos, d.site_xmat,
+        self._args = (K.coef_vector(self.tire), ip, wi, self._fp, self.brake_torque, self.drive_torque, self.slip, d.site_xpos, d.site_xmat,
                       d.cvel, d.subtree_com, d.qpos, d.qvel, d.sensordata, d.xfrc_applied, d.qfrc_applied, m.body_ipos,
                       m.body_inertia, m.body_iquat, *tab, self._diag, self.liquid_state)
         self._coupled = K.coupled
@@ -234,7 +235,7 @@ class Vehicle:
         d.xfrc_applied[self.wheel_body, :3] = F
         d.xfrc_applied[self.wheel_body, 3:] = torque
         # brakes: torque opposing the spin, ramped near zero spin ------------------------------------------------------
-        d.qfrc_applied[self.spin_dof] -= self.brake_torque * np.clip(omega / SPIN_EPS, -1.0, 1.0)
+        d.qfrc_applied[self.spin_dof] += self.drive_torque - self.brake_torque * np.clip(omega / SPIN_EPS, -1.0, 1.0)
 
     def _suspension_steer(self):
         d = self.data

@@ -1,0 +1,783 @@
+"""Plots and peak tables read back from MCAP run logs (thesis Figures 5.2-5.18).
+
+:func:`report` turns one log into figures of the inputs, the dynamic load
+factors, the load transfer ratio, the lateral accelerations, the roll and
+articulation angles and the liquid cg shifts, plus a summary of the peaks
+(``<stem>_summary.json`` and ``<stem>_summary.md``).  :func:`compare`
+overlays several runs (e.g. the tanks T1..T5 of case 4, Figure 5.14) and
+writes a peaks table with one row per run (``compare_peaks.csv`` / ``.md``).
+
+The logs are read with :func:`tankmj.log.read_timeseries` and
+:func:`tankmj.log.read_metadata`; the channels are those written by
+:func:`tankmj.sim.run.run` (``/vehicle``, ``/wheels``, ``/liquid``,
+``/tyres``).  A field that a log lacks is left out of the figures and the
+summary (its panel says so) instead of failing: only ``/vehicle`` is
+required.  Every numeric ``/liquid`` field is handled: ``cg_*`` fields are
+plotted as shifts from the first sample, any other field (inertia, moments,
+...) as its value, one panel per unit suffix.
+
+Peaks are of the absolute value unless named max/min; NaN samples (the
+logger's null for a non-finite value) are ignored.  Times are simulation
+time, t = 0 at the start of the manoeuvre.
+
+Figures use matplotlib's Agg canvas directly (no pyplot, the caller's
+backend is untouched): 10 x 6 in at 120 dpi.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import metrics
+from ..errors import TankmjError
+from ..log import read_metadata, read_timeseries
+
+__all__ = ["report", "compare", "load_run", "summarize", "describe"]
+
+FIGSIZE = (10.0, 6.0)
+DPI = 120
+TIME_LABEL = "time t (s)"
+TOPICS = ("/vehicle", "/wheels", "/liquid", "/tyres")
+REQUIRED_TOPIC = "/vehicle"
+METADATA_NAME = "tankmj"
+
+_SET_RE = re.compile(r"^axle(\d+)_(left|right)$")
+# unit suffixes of /liquid fields -> axis label of their panel
+_UNITS = {
+    "m": "m", "mm": "mm", "kgm2": "kg m$^2$", "Nm": "N m", "kNm": "kN m", "N": "N", "kN": "kN",
+    "kg": "kg", "deg": "deg", "rad": "rad", "m3": "m$^3$", "g": "g",
+}
+
+
+# --------------------------------------------------------------------------
+# reading
+# --------------------------------------------------------------------------
+
+
+class Run:
+    """One run log read back: metadata and the timeseries channels (``t``, ``{field: array}``)."""
+
+    def __init__(self, path: Path, metadata: dict, channels: dict):
+        self.path = path
+        self.metadata = metadata
+        self.channels = channels  # topic -> (t, {field: values})
+        tank = metadata.get(METADATA_NAME, {})
+        try:
+            scn = json.loads(tank.get("scenario", "{}"))
+        except ValueError:
+            scn = {}
+        self.scenario: dict = scn if isinstance(scn, dict) else {}
+        self.name: str = str(self.scenario.get("name") or path.stem)
+
+    @property
+    def stem(self) -> str:
+        return self.path.stem
+
+    def get(self, topic: str, field: str):
+        """``(t, values)`` of a field, or None when the log lacks it."""
+        ch = self.channels.get(topic)
+        if ch is None or field not in ch[1]:
+            return None
+        return ch[0], ch[1][field]
+
+    def fields(self, topic: str) -> list[str]:
+        ch = self.channels.get(topic)
+        return list(ch[1]) if ch else []
+
+    def wheel_sets(self) -> list[str]:
+        """Wheel-set names with a DLF in the log, in log order (``axle4_left`` ...)."""
+        return [k[4:] for k in self.fields("/wheels") if k.startswith("dlf_")]
+
+    def time_span(self) -> tuple[float, float]:
+        t = self.channels[REQUIRED_TOPIC][0]
+        return float(t[0]), float(t[-1])
+
+
+def load_run(mcap_path) -> Run:
+    """Read a tankmj run log; :class:`TankmjError` naming the file for a missing or foreign file."""
+    if not isinstance(mcap_path, (str, Path)) and not hasattr(mcap_path, "__fspath__"):
+        raise TankmjError("mcap_path", f"must be a path to an MCAP run log, got {type(mcap_path).__name__}")
+    p = Path(mcap_path)
+    meta = read_metadata(p)  # TankmjError for a missing, truncated or non-MCAP file
+    if METADATA_NAME not in meta:
+        raise TankmjError(str(p), f"is an MCAP file but not a tankmj run log (no {METADATA_NAME!r} metadata record)")
+    channels = {}
+    for topic in TOPICS:
+        try:
+            channels[topic] = read_timeseries(p, topic)
+        except TankmjError as e:
+            if e.field != "topic":  # a read error, not a missing channel
+                raise
+            if topic == REQUIRED_TOPIC:
+                raise TankmjError(str(p), f"is not a tankmj vehicle run log: {e}") from None
+    if len(channels[REQUIRED_TOPIC][0]) == 0:
+        raise TankmjError(str(p), f"the {REQUIRED_TOPIC} channel holds no messages")
+    return Run(p, meta, channels)
+
+
+def _runs(paths) -> list[Run]:
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    return [p if isinstance(p, Run) else load_run(p) for p in paths]
+
+
+def _out_dir(out_dir) -> Path:
+    d = Path(out_dir)
+    if d.exists() and not d.is_dir():
+        raise TankmjError("out_dir", f"{str(d)!r} exists and is not a folder")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise TankmjError("out_dir", f"cannot create {str(d)!r}: {e.strerror or e}") from None
+    return d
+
+
+# --------------------------------------------------------------------------
+# peaks
+# --------------------------------------------------------------------------
+
+
+def _f(x) -> float | None:
+    """A finite float or None (JSON has no NaN)."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _abs_peak(t, v) -> tuple[float | None, float | None]:
+    """(max |v|, its time), NaN ignored."""
+    a = np.abs(np.asarray(v, float))
+    if not np.any(np.isfinite(a)):
+        return None, None
+    i = int(np.nanargmax(a))
+    return _f(a[i]), _f(t[i])
+
+
+def _extreme(t, v, fn) -> tuple[float | None, float | None]:
+    v = np.asarray(v, float)
+    if not np.any(np.isfinite(v)):
+        return None, None
+    i = int(fn(v))
+    return _f(v[i]), _f(t[i])
+
+
+def _first_finite(v) -> float:
+    v = np.asarray(v, float)
+    ok = np.isfinite(v)
+    return float(v[ok][0]) if ok.any() else float("nan")
+
+
+def _fz(run: Run):
+    """Wheel loads (T, 10) in the order of :func:`metrics.wheel_set_names`, or None."""
+    names = metrics.wheel_set_names()
+    cols = [run.get("/wheels", f"fz_{n}_kN") for n in names]
+    if any(c is None for c in cols):
+        return None
+    return np.column_stack([c[1] for c in cols])
+
+
+def summarize(run: Run) -> dict:
+    """Peaks of one run (see the module docstring); JSON-ready (None where the log lacks a signal)."""
+    t0, t1 = run.time_span()
+    status = run.metadata.get("run_status", {})
+    s: dict[str, Any] = {
+        "file": str(run.path),
+        "scenario": run.name,
+        "description": run.scenario.get("description"),
+        "setup": describe(run.scenario) or None,
+        "log_status": status.get("status"),
+        "t_start_s": t0,
+        "t_end_s": t1,
+        "time_span_s": t1 - t0,
+        "samples": int(len(run.channels[REQUIRED_TOPIC][0])),
+    }
+    dur = run.scenario.get("duration_s")
+    if isinstance(dur, (int, float)):
+        s["duration_s"] = float(dur)
+        dt = float(np.median(np.diff(run.channels[REQUIRED_TOPIC][0]))) if s["samples"] > 1 else 0.0
+        # the logger records every 10 ms from t = 0, so a full run ends one sample short of duration_s
+        s["ended_early"] = bool(t1 < float(dur) - 1.5 * dt - 1e-9)
+    for key in ("exception", "nonfinite_as_null", "dropped_nonfinite_messages"):
+        if key in status:
+            s[key] = status[key]
+
+    def peak(topic, field, name):
+        got = run.get(topic, field)
+        if got is None:
+            s[name] = s[name + "_t_s"] = None
+        else:
+            s[name], s[name + "_t_s"] = _abs_peak(*got)
+
+    peak("/vehicle", "ltr", "ltr_peak")
+    fz = _fz(run)
+    if fz is not None:
+        t = run.channels["/wheels"][0]
+        s["ltr_trailer_peak"], s["ltr_trailer_peak_t_s"] = _abs_peak(t, metrics.ltr(fz, metrics.TRAILER_AXLES))
+    else:
+        s["ltr_trailer_peak"] = s["ltr_trailer_peak_t_s"] = None
+    dlf = {}
+    for ws in run.wheel_sets():
+        t, v = run.get("/wheels", f"dlf_{ws}")
+        mx, tmx = _extreme(t, v, np.nanargmax)
+        mn, tmn = _extreme(t, v, np.nanargmin)
+        dlf[ws] = {"max": mx, "max_t_s": tmx, "min": mn, "min_t_s": tmn}
+    s["dlf"] = dlf
+    peak("/vehicle", "ay_tractor_g", "ay_tractor_peak_g")
+    peak("/vehicle", "ay_trailer_g", "ay_trailer_peak_g")
+    a1, a2 = run.get("/vehicle", "ay_tractor_g"), run.get("/vehicle", "ay_trailer_g")
+    s["rwa"] = None
+    if a1 is not None and a2 is not None and s["ay_tractor_peak_g"] and s["ay_tractor_peak_g"] > 1e-3:
+        ok = np.isfinite(a1[1]) & np.isfinite(a2[1])
+        if ok.any():
+            s["rwa"] = _f(metrics.rar(a1[1][ok], a2[1][ok]))
+    peak("/vehicle", "roll_tractor_deg", "roll_tractor_peak_deg")
+    peak("/vehicle", "roll_trailer_deg", "roll_trailer_peak_deg")
+    peak("/vehicle", "articulation_deg", "articulation_peak_deg")
+    peak("/vehicle", "steer_deg", "steer_peak_deg")
+    peak("/vehicle", "chamber_pressure_kPa", "chamber_pressure_peak_kPa")
+    sp = run.get("/vehicle", "speed_kmh")
+    s["speed_start_kmh"] = _f(_first_finite(sp[1])) if sp else None
+    s["speed_end_kmh"] = _f(_first_finite(sp[1][::-1])) if sp else None
+    liquid = {}
+    for k in run.fields("/liquid"):
+        t, v = run.get("/liquid", k)
+        v0 = _first_finite(v)
+        if k.startswith("cg_"):
+            d = v - v0
+            pk, tpk = _abs_peak(t, d)
+            mx, _ = _extreme(t, d, np.nanargmax)
+            mn, _ = _extreme(t, d, np.nanargmin)
+            liquid[k] = {"first": _f(v0), "shift_peak": pk, "shift_peak_t_s": tpk, "shift_max": mx, "shift_min": mn}
+        else:
+            mx, tmx = _extreme(t, v, np.nanargmax)
+            mn, tmn = _extreme(t, v, np.nanargmin)
+            liquid[k] = {"first": _f(v0), "max": mx, "max_t_s": tmx, "min": mn, "min_t_s": tmn}
+    s["liquid"] = liquid
+    return s
+
+
+def _fmt(x, nd=3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, str):
+        return x
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int):
+        return str(x)
+    ax = abs(x)
+    if ax != 0 and (ax >= 1e5 or ax < 1e-3):
+        return f"{x:.4g}"
+    return f"{x:.{nd}f}"
+
+
+def _summary_md(s: dict) -> str:
+    L = [f"# Run summary: {s['scenario']}", ""]
+    if s.get("setup"):
+        L += [f"Run as logged: {s['setup']}.", ""]
+    if s.get("description"):
+        L += [f"Scenario description: {s['description']}", ""]
+    L += [f"- log: `{s['file']}` (status {s['log_status']})",
+          f"- time span: {_fmt(s['t_start_s'], 2)} .. {_fmt(s['t_end_s'], 2)} s ({s['samples']} samples)"]
+    if "duration_s" in s:
+        L.append(f"- scenario duration: {_fmt(s['duration_s'], 2)} s"
+                 + (" - **the run ended early** (an end condition or a divergence)" if s["ended_early"] else ""))
+    for key in ("exception", "nonfinite_as_null", "dropped_nonfinite_messages"):
+        if key in s:
+            L.append(f"- {key}: {s[key]}")
+    L += ["", "| quantity | peak | at t (s) |", "|---|---:|---:|"]
+    rows = [
+        ("max abs LTR (all axles)", "ltr_peak"), ("max abs LTR (trailer axles)", "ltr_trailer_peak"),
+        ("max abs lateral acceleration, tractor (g)", "ay_tractor_peak_g"),
+        ("max abs lateral acceleration, trailer (g)", "ay_trailer_peak_g"),
+        ("max abs roll, tractor (deg)", "roll_tractor_peak_deg"), ("max abs roll, trailer (deg)", "roll_trailer_peak_deg"),
+        ("max abs articulation (deg)", "articulation_peak_deg"), ("max abs steer (deg)", "steer_peak_deg"),
+        ("max chamber pressure (kPa)", "chamber_pressure_peak_kPa"),
+    ]
+    for label, k in rows:
+        L.append(f"| {label} | {_fmt(s.get(k))} | {_fmt(s.get(k + '_t_s'), 2)} |")
+    L.append(f"| rearward amplification (trailer/tractor a_y) | {_fmt(s.get('rwa'))} | |")
+    L.append(f"| speed start / end (km/h) | {_fmt(s.get('speed_start_kmh'), 2)} / {_fmt(s.get('speed_end_kmh'), 2)} | |")
+    if s["dlf"]:
+        L += ["", "## Dynamic load factor per wheel set", "",
+              "| wheel set | max DLF | at t (s) | min DLF | at t (s) |", "|---|---:|---:|---:|---:|"]
+        for ws, d in s["dlf"].items():
+            L.append(f"| {ws} | {_fmt(d['max'])} | {_fmt(d['max_t_s'], 2)} | {_fmt(d['min'])} | {_fmt(d['min_t_s'], 2)} |")
+    if s["liquid"]:
+        L += ["", "## Liquid (cg shifts from the first sample; other fields as values)", "",
+              "| field | first | peak abs shift / max | min shift / min | at t (s) |", "|---|---:|---:|---:|---:|"]
+        for k, d in s["liquid"].items():
+            if "shift_peak" in d:
+                L.append(f"| {k} | {_fmt(d['first'], 4)} | {_fmt(d['shift_peak'], 4)} | {_fmt(d['shift_min'], 4)} "
+                         f"| {_fmt(d['shift_peak_t_s'], 2)} |")
+            else:
+                L.append(f"| {k} | {_fmt(d['first'], 4)} | {_fmt(d['max'], 4)} | {_fmt(d['min'], 4)} "
+                         f"| {_fmt(d['max_t_s'], 2)} |")
+    return "\n".join(L) + "\n"
+
+
+# --------------------------------------------------------------------------
+# figures
+# --------------------------------------------------------------------------
+
+
+def _figure(nrows=1, ncols=1, sharex=True):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.35)
+        ax.tick_params(labelsize=9)
+    return fig, axes
+
+
+def _save(fig, path: Path, files: list[str]) -> None:
+    fig.savefig(path, dpi=DPI)
+    files.append(str(path))
+
+
+def _finish(axes, span, legend=True) -> None:
+    """Legends, the time label on the bottom row and the x range = the run's time span."""
+    axes = np.atleast_1d(axes)
+    if span is not None and span[1] > span[0]:
+        for ax in axes.flat:
+            ax.set_xlim(*span)
+    for ax in axes.flat:
+        if legend and ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="best")
+    last = axes.reshape(-1, axes.shape[-1])[-1] if axes.ndim > 1 else axes[-1:]
+    for ax in np.atleast_1d(last):
+        ax.set_xlabel(TIME_LABEL)
+
+
+def _missing(ax, what: str) -> None:
+    ax.text(0.5, 0.5, f"{what}: not in the log", transform=ax.transAxes, ha="center", va="center",
+            fontsize=10, color="0.4")
+
+
+def _plot(ax, run: Run, topic: str, field: str, label: str, **kw) -> bool:
+    got = run.get(topic, field)
+    if got is None:
+        return False
+    ax.plot(got[0], got[1], label=label, **kw)
+    return True
+
+
+def _mark_peak(ax, t, v, fmt="{:.3f}", color="k") -> None:
+    a = np.abs(np.asarray(v, float))
+    if not np.any(np.isfinite(a)):
+        return
+    i = int(np.nanargmax(a))
+    ax.plot([t[i]], [v[i]], "o", color=color, ms=5, zorder=5)
+    ax.annotate(("peak " + fmt).format(v[i]) + f" at {t[i]:.2f} s", (t[i], v[i]), textcoords="offset points",
+                xytext=(6, 7 if v[i] > 0 else -14), fontsize=8, color=color,
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.85})
+
+
+def _num(x) -> str | None:
+    return f"{x:g}" if isinstance(x, (int, float)) and not isinstance(x, bool) else None
+
+
+def describe(scn: dict) -> str:
+    """A short line from the resolved scenario (``"T3, 50 % fill, 80 km/h; steer ramp-step 0.5 deg at 0 s; ..."``).
+
+    Built from the values, not the scenario's ``description``: that text is not
+    updated by ``--set`` overrides, the values are.
+    """
+    head = []
+    tank = scn.get("tank")
+    if isinstance(tank, str) and tank:
+        head.append(Path(tank).stem if ("/" in tank or "\\" in tank) else tank)
+    if _num(scn.get("fill")):
+        head.append(f"{100 * scn['fill']:.0f} % fill")
+    if _num(scn.get("speed_kmh")):
+        head.append(f"{_num(scn['speed_kmh'])} km/h")
+    if scn.get("cargo") and scn.get("cargo") != "liquid":
+        head.append(f"{scn['cargo']} cargo")
+    parts = [", ".join(head)] if head else []
+    for key, unit_key, unit in (("steer", "amplitude_deg", "deg"), ("brake", "pressure_psi", "psi")):
+        sig = scn.get(key)
+        if not isinstance(sig, dict):
+            continue
+        kind = str(sig.get("kind", "?"))
+        if kind == "none":
+            parts.append(f"no {key}")
+            continue
+        txt = f"{key} {kind.replace('_', '-')}"
+        if _num(sig.get(unit_key)):
+            txt += f" {_num(sig[unit_key])} {unit}"
+        if _num(sig.get("start_s")):
+            txt += f" at {_num(sig['start_s'])} s"
+        parts.append(txt)
+    return "; ".join(p for p in parts if p)
+
+
+def _title(run: Run) -> str:
+    d = describe(run.scenario) or run.scenario.get("description")
+    return f"{run.name} ({d})" if d else run.name
+
+
+def _fig_inputs(run: Run, path: Path, files: list[str]) -> None:
+    fig, axes = _figure(3, 1)
+    a0, a1, a2 = axes[:, 0]
+    if not _plot(a0, run, "/vehicle", "steer_deg", "front-wheel steer angle", color="C0"):
+        _missing(a0, "steer_deg")
+    a0.set_ylabel("steer (deg)")
+    a0.set_title("Steer input", fontsize=10)
+    if not _plot(a1, run, "/vehicle", "chamber_pressure_kPa", "brake chamber pressure", color="C3"):
+        _missing(a1, "chamber_pressure_kPa")
+    a1.set_ylabel("pressure (kPa)")
+    a1.set_title("Brake chamber pressure", fontsize=10)
+    if not _plot(a2, run, "/vehicle", "speed_kmh", "forward speed", color="C2"):
+        _missing(a2, "speed_kmh")
+    a2.set_ylabel("speed (km/h)")
+    a2.set_title("Vehicle speed", fontsize=10)
+    _finish(axes[:, 0], run.time_span(), legend=False)
+    fig.suptitle(f"Inputs - {_title(run)}", fontsize=11)
+    _save(fig, path, files)
+
+
+def _group_sets(sets: list[str]) -> dict[tuple[str, str], list[str]]:
+    """(unit, side) -> wheel sets; unit is tractor/trailer by the axle number, 'other' if the name doesn't parse."""
+    out: dict[tuple[str, str], list[str]] = {}
+    tractor = {a + 1 for a in metrics.TRACTOR_AXLES}
+    for ws in sets:
+        m = _SET_RE.match(ws)
+        if m:
+            unit = "tractor" if int(m.group(1)) in tractor else "trailer"
+            out.setdefault((unit, m.group(2)), []).append(ws)
+        else:
+            out.setdefault(("other", ""), []).append(ws)
+    return out
+
+
+def _fig_dlf(run: Run, path: Path, files: list[str]) -> None:
+    sets = run.wheel_sets()
+    groups = _group_sets(sets)
+    keys = [("tractor", "left"), ("tractor", "right"), ("trailer", "left"), ("trailer", "right")]
+    fig, axes = _figure(2, 2)
+    for ax, key in zip(axes.flat, keys):
+        members = groups.get(key, [])
+        for i, ws in enumerate(members):
+            _plot(ax, run, "/wheels", f"dlf_{ws}", ws.replace("axle", "axle ").replace("_", " "), color=f"C{i}")
+        if not members:
+            _missing(ax, f"{key[0]} {key[1]} DLF")
+        ax.axhline(1.0, color="0.5", lw=0.8, ls=":")
+        ax.set_title(f"{key[0].capitalize()} axles, {key[1]} side", fontsize=10)
+        ax.set_ylabel("DLF (-)")
+    if ("other", "") in groups:  # unparsed names: on the last panel, dashed
+        for ws in groups[("other", "")]:
+            _plot(axes[1, 1], run, "/wheels", f"dlf_{ws}", ws, ls="--")
+    # one y range for all four panels: the sides compare at a glance
+    lo, hi = [], []
+    for ws in sets:
+        v = run.get("/wheels", f"dlf_{ws}")[1]
+        if np.any(np.isfinite(v)):
+            lo.append(np.nanmin(v))
+            hi.append(np.nanmax(v))
+    if lo:
+        pad = 0.05 * max(max(hi) - min(lo), 0.02)
+        for ax in axes.flat:
+            ax.set_ylim(min(lo) - pad, max(hi) + pad)
+    _finish(axes, run.time_span())
+    fig.suptitle(f"Dynamic load factors (2 F_z,side / F_z,axle) - {_title(run)}", fontsize=11)
+    _save(fig, path, files)
+
+
+def _fig_ltr(run: Run, path: Path, files: list[str]) -> None:
+    fig, axes = _figure(1, 1)
+    ax = axes[0, 0]
+    got = run.get("/vehicle", "ltr")
+    if got is None:
+        _missing(ax, "ltr")
+    else:
+        ax.plot(got[0], got[1], color="C0", label="LTR, all five axles (/vehicle.ltr)")
+        _mark_peak(ax, *got, color="C0")
+    fz = _fz(run)
+    if fz is not None:
+        t = run.channels["/wheels"][0]
+        v = metrics.ltr(fz, metrics.TRAILER_AXLES)
+        ax.plot(t, v, color="C1", ls="--", label="LTR, trailer axles 4-5 (from /wheels)")
+        _mark_peak(ax, t, v, color="C1")
+    ax.set_ylabel("LTR (-)")
+    ax.margins(y=0.12)  # room for the peak labels
+    ax.set_ylim(bottom=0)
+    _finish(axes, run.time_span())
+    fig.suptitle(f"Load transfer ratio - {_title(run)}", fontsize=11)
+    _save(fig, path, files)
+
+
+def _fig_ay(run: Run, path: Path, files: list[str]) -> None:
+    fig, axes = _figure(1, 1)
+    ax = axes[0, 0]
+    ok = _plot(ax, run, "/vehicle", "ay_tractor_g", "tractor (cg)", color="C0")
+    ok |= _plot(ax, run, "/vehicle", "ay_trailer_g", "semitrailer (cg)", color="C3", ls="--")
+    if not ok:
+        _missing(ax, "ay_tractor_g / ay_trailer_g")
+    ax.set_ylabel("lateral acceleration (g)")
+    _finish(axes, run.time_span())
+    fig.suptitle(f"Lateral acceleration of both units - {_title(run)}", fontsize=11)
+    _save(fig, path, files)
+
+
+def _fig_roll(run: Run, path: Path, files: list[str]) -> None:
+    fig, axes = _figure(2, 1)
+    a0, a1 = axes[:, 0]
+    ok = _plot(a0, run, "/vehicle", "roll_tractor_deg", "tractor", color="C0")
+    ok |= _plot(a0, run, "/vehicle", "roll_trailer_deg", "semitrailer", color="C3", ls="--")
+    if not ok:
+        _missing(a0, "roll angles")
+    a0.set_ylabel("roll angle (deg)")
+    a0.set_title("Sprung-mass roll angles (positive: left side up)", fontsize=10)
+    if not _plot(a1, run, "/vehicle", "articulation_deg", "fifth-wheel yaw (trailer vs tractor)", color="C2"):
+        _missing(a1, "articulation_deg")
+    a1.set_ylabel("articulation (deg)")
+    a1.set_title("Articulation angle", fontsize=10)
+    _finish(axes[:, 0], run.time_span())
+    fig.suptitle(f"Roll and articulation - {_title(run)}", fontsize=11)
+    _save(fig, path, files)
+
+
+def _unit_of(field: str) -> str:
+    tail = field.rsplit("_", 1)[-1] if "_" in field else ""
+    return tail if tail in _UNITS else ""
+
+
+def _fig_liquid(run: Run, path: Path, files: list[str]) -> None:
+    fig, axes = _figure(3, 1)
+    names = {"x": "longitudinal (x, forward)", "y": "lateral (y, left)", "z": "vertical (z, up)"}
+    for ax, c in zip(axes[:, 0], "xyz"):
+        field = next((k for k in run.fields("/liquid") if k.startswith(f"cg_{c}")), None)
+        if field is None:
+            _missing(ax, f"cg_{c}")
+        else:
+            t, v = run.get("/liquid", field)
+            unit = _UNITS.get(_unit_of(field), "m")
+            ax.plot(t, v - _first_finite(v), color={"x": "C0", "y": "C3", "z": "C2"}[c],
+                    label=f"{field} - {field}(t=0)")
+        ax.set_ylabel(f"d{c.upper()} ({unit if field else 'm'})")
+        ax.set_title(f"Liquid cg shift, {names[c]}, from the first sample", fontsize=10)
+    _finish(axes[:, 0], run.time_span())
+    fig.suptitle(f"Liquid load shift (tank frame) - {_title(run)}", fontsize=11)
+    _save(fig, path, files)
+
+
+MAX_LIQUID_PANELS = 6
+
+
+def _liquid_title(members: list[str], unit: str) -> str:
+    names = ", ".join(members)
+    if unit == "kgm2":
+        return f"Liquid moment of inertia about its cg: {names}"
+    if unit in ("Nm", "kNm"):
+        return f"Liquid moment: {names}"
+    if unit in ("N", "kN"):
+        return f"Liquid force: {names}"
+    return f"Liquid: {names}"
+
+
+def _fig_liquid_other(run: Run, path: Path, files: list[str]) -> bool:
+    others = [k for k in run.fields("/liquid") if not k.startswith("cg_")]
+    if not others:
+        return False
+    # one panel per field (their scales differ: Ixx is ~50 times smaller than Iyy); many fields: one per unit
+    if len(others) <= MAX_LIQUID_PANELS:
+        groups = {k: [k] for k in others}
+    else:
+        groups = {}
+        for k in others:
+            groups.setdefault(_unit_of(k), []).append(k)
+    fig, axes = _figure(len(groups), 1)
+    for ax, (key, members) in zip(axes[:, 0], groups.items()):
+        for i, k in enumerate(members):
+            _plot(ax, run, "/liquid", k, k, color=f"C{i}")
+        unit = _unit_of(members[0])
+        ax.set_ylabel(f"{members[0].rsplit('_', 1)[0] if len(members) == 1 and unit else ''} "
+                      f"({_UNITS[unit] if unit else '-'})".strip(), fontsize=9)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useOffset=False)
+        ax.set_title(_liquid_title(members, unit), fontsize=10)
+    _finish(axes[:, 0], run.time_span())
+    fig.suptitle(f"Liquid inertia and other fields - {_title(run)}", fontsize=11)
+    _save(fig, path, files)
+    return True
+
+
+def report(mcap_path, out_dir) -> dict:
+    """Figures and a peak summary of one run log.
+
+    Writes into ``out_dir`` (created if needed), with ``<stem>`` the log's
+    file stem: ``<stem>_inputs.png`` (steer, chamber pressure, speed),
+    ``<stem>_dlf.png`` (DLF per wheel set: tractor/trailer x left/right),
+    ``<stem>_ltr.png``, ``<stem>_ay.png`` (both units),
+    ``<stem>_roll.png`` (roll of both units, articulation),
+    ``<stem>_liquid.png`` (cg shifts x, y, z from the first sample),
+    ``<stem>_liquid_moments.png`` (every other ``/liquid`` field, if any),
+    ``<stem>_summary.json`` and ``<stem>_summary.md``.
+
+    Returns ``{"files": [paths], "summary": {...}}``; the summary is that of
+    :func:`summarize`.  A missing file or one that is not a tankmj MCAP run
+    log raises :class:`~tankmj.errors.TankmjError`.
+    """
+    run = _runs([mcap_path])[0]
+    out = _out_dir(out_dir)
+    stem = run.stem
+    files: list[str] = []
+    _fig_inputs(run, out / f"{stem}_inputs.png", files)
+    _fig_dlf(run, out / f"{stem}_dlf.png", files)
+    _fig_ltr(run, out / f"{stem}_ltr.png", files)
+    _fig_ay(run, out / f"{stem}_ay.png", files)
+    _fig_roll(run, out / f"{stem}_roll.png", files)
+    _fig_liquid(run, out / f"{stem}_liquid.png", files)
+    _fig_liquid_other(run, out / f"{stem}_liquid_moments.png", files)
+    s = summarize(run)
+    pj, pm = out / f"{stem}_summary.json", out / f"{stem}_summary.md"
+    pj.write_text(json.dumps(s, indent=2) + "\n")
+    pm.write_text(_summary_md(s))
+    files += [str(pj), str(pm)]
+    return {"files": files, "summary": s}
+
+
+# --------------------------------------------------------------------------
+# comparison
+# --------------------------------------------------------------------------
+
+TRAILER_SETS = ("axle4_left", "axle4_right", "axle5_left", "axle5_right")
+
+
+def _labels(runs: list[Run], labels) -> list[str]:
+    if labels is None:
+        out = [r.name for r in runs]
+        if len(set(out)) < len(out):  # same scenario twice: tell them apart by file
+            out = [f"{r.name} ({r.stem})" if r.stem != r.name else str(r.path) for r in runs]
+        return out
+    if isinstance(labels, str) or not isinstance(labels, Sequence):
+        raise TankmjError("labels", "must be a list of strings, one per log")
+    if len(labels) != len(runs):
+        raise TankmjError("labels", f"{len(labels)} labels for {len(runs)} logs")
+    return [str(x) for x in labels]
+
+
+def _row(label: str, s: dict) -> dict:
+    row = {"label": label, "scenario": s["scenario"], "file": s["file"], "t_end_s": s["t_end_s"],
+           "ended_early": s.get("ended_early"), "ltr_peak": s["ltr_peak"], "ltr_trailer_peak": s["ltr_trailer_peak"]}
+    for ws in TRAILER_SETS:
+        d = s["dlf"].get(ws, {})
+        row[f"dlf_max_{ws}"] = d.get("max")
+        row[f"dlf_min_{ws}"] = d.get("min")
+    for k in ("ay_tractor_peak_g", "ay_trailer_peak_g", "rwa", "roll_tractor_peak_deg", "roll_trailer_peak_deg",
+              "articulation_peak_deg", "speed_end_kmh"):
+        row[k] = s.get(k)
+    for c in "xyz":
+        d = next((v for k, v in s["liquid"].items() if k.startswith(f"cg_{c}")), {})
+        row[f"liquid_d{c}_peak_m"] = d.get("shift_peak")
+    return row
+
+
+def _table_md(rows: list[dict]) -> str:
+    cols = list(rows[0])
+    cols.remove("file")
+    L = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" if c in ("label", "scenario") else "---:" for c in cols) + "|"]
+    for r in rows:
+        cells = [_fmt(r[c], 2 if c.endswith(("_s", "_kmh")) else 4 if c.startswith("liquid") else 3) for c in cols]
+        L.append("| " + " | ".join(x.replace("|", "\\|") for x in cells) + " |")
+    L += ["", "Files: " + ", ".join(f"{r['label']} = `{r['file']}`" for r in rows)]
+    return "\n".join(L) + "\n"
+
+
+def _overlay(ax, runs, labels, topic, field, transform=None) -> bool:
+    any_ = False
+    for i, (run, lab) in enumerate(zip(runs, labels)):
+        got = run.get(topic, field)
+        if got is None:
+            continue
+        t, v = got
+        if transform is not None:
+            v = transform(v)
+        # colour and line style both change from run to run: overlapping curves stay apart
+        ax.plot(t, v, label=lab, color=f"C{i % 10}", ls=("-", "--", "-.", ":")[i % 4], lw=1.4)
+        any_ = True
+    if not any_:
+        _missing(ax, f"{topic}.{field}")
+    return any_
+
+
+def compare(mcap_paths, out_dir, labels=None) -> dict:
+    """Overlay several run logs (e.g. tanks T1..T5, thesis Figure 5.14) and tabulate their peaks.
+
+    Writes into ``out_dir``: ``compare_ltr.png``, ``compare_dlf_trailer.png``
+    (axle 4 and 5, left and right), ``compare_ay_trailer.png``,
+    ``compare_liquid_y.png`` (lateral liquid cg shift from the first sample),
+    ``compare_peaks.csv`` and ``compare_peaks.md`` (one row per run).
+    ``labels`` default to the scenario names of the logs' metadata (the file
+    stems when absent).  Returns ``{"files": [...], "rows": [...],
+    "summaries": [...]}``.
+    """
+    if isinstance(mcap_paths, (str, Path)):
+        mcap_paths = [mcap_paths]
+    mcap_paths = list(mcap_paths)
+    if not mcap_paths:
+        raise TankmjError("mcap_paths", "needs at least one run log")
+    runs = _runs(mcap_paths)
+    labs = _labels(runs, labels)
+    out = _out_dir(out_dir)
+    files: list[str] = []
+    spans = [r.time_span() for r in runs]
+    span = (min(a for a, _ in spans), max(b for _, b in spans))
+    names = ", ".join(labs) if len(", ".join(labs)) < 70 else f"{len(labs)} runs"
+
+    fig, axes = _figure(1, 1)
+    ax = axes[0, 0]
+    _overlay(ax, runs, labs, "/vehicle", "ltr")
+    ax.set_ylabel("LTR (-)")
+    ax.set_ylim(bottom=0)
+    _finish(axes, span)
+    fig.suptitle(f"Load transfer ratio (all axles) - {names}", fontsize=11)
+    _save(fig, out / "compare_ltr.png", files)
+
+    fig, axes = _figure(2, 2)
+    for ax, ws in zip(axes.flat, TRAILER_SETS):
+        _overlay(ax, runs, labs, "/wheels", f"dlf_{ws}")
+        ax.axhline(1.0, color="0.5", lw=0.8, ls=":")
+        ax.set_title(ws.replace("axle", "axle ").replace("_", ", "), fontsize=10)
+        ax.set_ylabel("DLF (-)")
+    _finish(axes, span)
+    fig.suptitle(f"Dynamic load factors of the semitrailer axles - {names}", fontsize=11)
+    _save(fig, out / "compare_dlf_trailer.png", files)
+
+    fig, axes = _figure(1, 1)
+    _overlay(axes[0, 0], runs, labs, "/vehicle", "ay_trailer_g")
+    axes[0, 0].set_ylabel("trailer lateral acceleration (g)")
+    _finish(axes, span)
+    fig.suptitle(f"Lateral acceleration of the semitrailer - {names}", fontsize=11)
+    _save(fig, out / "compare_ay_trailer.png", files)
+
+    fig, axes = _figure(1, 1)
+    _overlay(axes[0, 0], runs, labs, "/liquid", "cg_y_m", transform=lambda v: v - _first_finite(v))
+    axes[0, 0].set_ylabel("lateral liquid cg shift dY (m)")
+    _finish(axes, span)
+    fig.suptitle(f"Lateral liquid cg shift from the first sample (tank frame, + left) - {names}", fontsize=11)
+    _save(fig, out / "compare_liquid_y.png", files)
+
+    summaries = [summarize(r) for r in runs]
+    rows = [_row(lab, s) for lab, s in zip(labs, summaries)]
+    pc, pm = out / "compare_peaks.csv", out / "compare_peaks.md"
+    with open(pc, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    pm.write_text(f"# Peaks of {len(rows)} runs\n\n" + _table_md(rows))
+    files += [str(pc), str(pm)]
+    return {"files": files, "rows": rows, "summaries": summaries}

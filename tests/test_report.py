@@ -1,0 +1,162 @@
+"""Figures and peak tables read back from MCAP run logs (tankmj.report.runplots), and the Foxglove layout."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tankmj.errors import TankmjError
+from tankmj.log import RunLog, read_run, read_timeseries
+from tankmj.report.runplots import compare, report
+from tankmj.sim.run import run
+from tankmj.sim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "thesis" / "case4_T3.toml"
+LAYOUT = ROOT / "docs" / "foxglove" / "tankmj_layout.json"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    """One short case-4 run (2 s of the manoeuvre) logged to MCAP."""
+    path = tmp_path_factory.mktemp("runlog") / "case4_T3_short.mcap"
+    res = run(load_scenario(SCENARIO, overrides=["duration_s=2"]), out=path)
+    assert res["status"] == "completed"
+    return path
+
+
+def _is_png(p: Path) -> bool:
+    return p.is_file() and p.stat().st_size > 10_000 and p.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_report_writes_figures_and_summary(log, tmp_path):
+    out = tmp_path / "fig"  # created by report()
+    res = report(log, out)
+    files = [Path(f) for f in res["files"]]
+    stem = log.stem
+    for kind in ("inputs", "dlf", "ltr", "ay", "roll", "liquid", "liquid_moments"):
+        p = out / f"{stem}_{kind}.png"
+        assert p in files and _is_png(p), p
+    s = res["summary"]
+    assert json.loads((out / f"{stem}_summary.json").read_text()) == s
+    md = (out / f"{stem}_summary.md").read_text()
+    assert "LTR" in md and "axle4_right" in md
+
+    # the peaks, read independently from the log
+    t, veh = read_timeseries(log, "/vehicle")
+    assert s["ltr_peak"] == pytest.approx(float(np.max(np.abs(veh["ltr"]))), rel=0, abs=1e-12)
+    assert s["ltr_peak"] > 0.01  # the steer loads the right side within 2 s
+    assert s["t_start_s"] == pytest.approx(t[0]) and s["t_end_s"] == pytest.approx(t[-1])
+    assert s["ended_early"] is False
+    assert s["speed_end_kmh"] == pytest.approx(veh["speed_kmh"][-1])
+    assert s["ay_trailer_peak_g"] == pytest.approx(float(np.max(np.abs(veh["ay_trailer_g"]))))
+    assert s["articulation_peak_deg"] == pytest.approx(float(np.max(np.abs(veh["articulation_deg"]))))
+    _, wh = read_timeseries(log, "/wheels")
+    assert set(s["dlf"]) == {k[4:] for k in wh if k.startswith("dlf_")}
+    for ws, d in s["dlf"].items():
+        assert d["max"] == pytest.approx(float(np.max(wh[f"dlf_{ws}"])))
+        assert d["min"] == pytest.approx(float(np.min(wh[f"dlf_{ws}"])))
+    _, liq = read_timeseries(log, "/liquid")
+    assert set(s["liquid"]) == set(liq)  # every numeric field, present or added later
+    dy = liq["cg_y_m"] - liq["cg_y_m"][0]
+    assert s["liquid"]["cg_y_m"]["shift_peak"] == pytest.approx(float(np.max(np.abs(dy))))
+
+
+def test_compare_two_logs(log, tmp_path):
+    other = tmp_path / "copy_of_run.mcap"
+    shutil.copy(log, other)
+    res = compare([log, other], tmp_path / "cmp")
+    for name in ("compare_ltr", "compare_dlf_trailer", "compare_ay_trailer", "compare_liquid_y"):
+        assert _is_png(tmp_path / "cmp" / f"{name}.png")
+    with open(tmp_path / "cmp" / "compare_peaks.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 and len(res["rows"]) == 2
+    # the same scenario twice: the default labels still tell the runs apart
+    assert rows[0]["label"] != rows[1]["label"]
+    assert float(rows[0]["ltr_peak"]) == pytest.approx(float(rows[1]["ltr_peak"]))
+    md = (tmp_path / "cmp" / "compare_peaks.md").read_text()
+    assert sum(line.startswith("| ") for line in md.splitlines()) == 3  # header + two rows
+
+    res = compare([log, other], tmp_path / "cmp2", labels=["T3", "T3 again"])
+    assert [r["label"] for r in res["rows"]] == ["T3", "T3 again"]
+    with pytest.raises(TankmjError) as e:
+        compare([log, other], tmp_path / "cmp3", labels=["just one"])
+    assert e.value.field == "labels"
+
+
+def test_errors_name_the_file(tmp_path):
+    bad = tmp_path / "notes.mcap"
+    bad.write_text("this is not an MCAP file\n")
+    with pytest.raises(TankmjError) as e:
+        report(bad, tmp_path / "out")
+    assert str(bad) in str(e.value)
+    missing = tmp_path / "nothing_here.mcap"
+    with pytest.raises(TankmjError) as e:
+        report(missing, tmp_path / "out")
+    assert str(missing) in str(e.value)
+    with pytest.raises(TankmjError):
+        compare([missing], tmp_path / "out")
+    with pytest.raises(TankmjError) as e:
+        compare([], tmp_path / "out")
+    assert e.value.field == "mcap_paths"
+
+
+def test_foreign_mcap_is_an_error(tmp_path):
+    """An MCAP file that RunLog wrote but without the vehicle channels is not a run log."""
+    p = tmp_path / "other.mcap"
+    with RunLog(p, metadata={"scenario": "x"}) as lg:
+        lg.timeseries("/something", 0.0, {"a": 1.0})
+    with pytest.raises(TankmjError) as e:
+        report(p, tmp_path / "out")
+    assert str(p) in str(e.value) and "/vehicle" in str(e.value)
+
+
+def test_moment_fields_added_later_are_plotted(tmp_path):
+    """A /liquid channel with extra numeric fields (e.g. moments) and a /vehicle without some signals."""
+    p = tmp_path / "synthetic.mcap"
+    with RunLog(p, metadata={"scenario": {"name": "synthetic", "duration_s": 1.0}}) as lg:
+        for i in range(101):
+            t = i * 0.01
+            lg.timeseries("/vehicle", t, {"speed_kmh": 50.0, "steer_deg": 0.5, "ltr": 0.1 * np.sin(3 * t)})
+            lg.timeseries("/liquid", t, {"cg_x_m": 0.1 * t, "cg_y_m": -0.02 * t, "cg_z_m": 0.6,
+                                         "Mx_Nm": 1e3 * t, "My_Nm": -2e3 * t, "Ixx_kgm2": 1e4})
+    res = report(p, tmp_path / "out")
+    assert _is_png(tmp_path / "out" / "synthetic_liquid_moments.png")
+    s = res["summary"]
+    assert s["scenario"] == "synthetic"
+    assert s["liquid"]["Mx_Nm"]["max"] == pytest.approx(1e3)
+    assert s["ay_tractor_peak_g"] is None and s["dlf"] == {}  # not in the log: left out, no failure
+    assert s["ltr_peak"] == pytest.approx(0.1, abs=1e-3)
+
+
+def test_foxglove_layout_matches_the_log(log):
+    layout = json.loads(LAYOUT.read_text())
+    cfg = layout["configById"]
+
+    def panels(node):
+        if isinstance(node, str):
+            return [node]
+        return panels(node["first"]) + panels(node["second"])
+
+    ids = panels(layout["layout"])
+    assert sorted(ids) == sorted(cfg)
+    runs = read_run(log)
+    fields = {topic: set(msgs[0][1]) for topic, msgs in runs.items()}
+    frames = {tf["child_frame_id"] for tf in runs["/tf"][0][1]["transforms"]} | {
+        tf["parent_frame_id"] for tf in runs["/tf"][0][1]["transforms"]}
+    three = [cfg[i] for i in ids if i.startswith("3D!")]
+    assert len(three) == 1
+    assert three[0]["followTf"] in frames
+    assert set(three[0]["topics"]) <= set(runs) and "/scene" in three[0]["topics"]
+    paths = [p["value"] for i in ids if i.startswith("Plot!") for p in cfg[i]["paths"]]
+    assert {"/vehicle.ltr", "/wheels.dlf_axle4_left", "/wheels.dlf_axle5_right",
+            "/liquid.cg_y_m", "/liquid.cg_x_m"} <= set(paths)
+    for value in paths:
+        topic, field = value.split(".", 1)
+        assert topic in runs and field in fields[topic], value
