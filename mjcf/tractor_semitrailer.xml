@@ -19,6 +19,7 @@
         <geom type="capsule" fromto="0 -1.0225 0.052 0 1.0225 0.052" size="0.06" rgba="0.3 0.3 0.3 1"/>
         <site name="axle1_spring_left" pos="0 0.4135 0.052"/>
         <site name="axle1_spring_right" pos="0 -0.4135 0.052"/>
+        <site name="axle1_center" pos="0 0 0.052"/>
         <body name="axle1_steer_left" pos="0 1.0225 0.052">
           <joint name="axle1_steer_left" type="hinge" axis="0 0 1" range="-0.6 0.6"/>
           <site name="axle1_hub_left" pos="0 0 0"/>
@@ -47,6 +48,7 @@
         <geom type="capsule" fromto="0 -0.9145 -0.322 0 0.9145 -0.322" size="0.06" rgba="0.3 0.3 0.3 1"/>
         <site name="axle2_spring_left" pos="0 0.4825 -0.322"/>
         <site name="axle2_spring_right" pos="0 -0.4825 -0.322"/>
+        <site name="axle2_center" pos="0 0 -0.322"/>
         <site name="axle2_hub_left" pos="0 0.9145 -0.322"/>
         <body name="axle2_wheel_left" pos="0 0.9145 -0.322">
           <joint name="axle2_spin_left" type="hinge" axis="0 1 0"/>
@@ -67,6 +69,7 @@
         <geom type="capsule" fromto="0 -0.9145 -0.322 0 0.9145 -0.322" size="0.06" rgba="0.3 0.3 0.3 1"/>
         <site name="axle3_spring_left" pos="0 0.4825 -0.322"/>
         <site name="axle3_spring_right" pos="0 -0.4825 -0.322"/>
+        <site name="axle3_center" pos="0 0 -0.322"/>
         <site name="axle3_hub_left" pos="0 0.9145 -0.322"/>
         <body name="axle3_wheel_left" pos="0 0.9145 -0.322">
           <joint name="axle3_spin_left" type="hinge" axis="0 1 0"/>
@@ -95,6 +98,7 @@
           <geom type="capsule" fromto="0 -0.9145 -0.14 0 0.9145 -0.14" size="0.06" rgba="0.3 0.3 0.3 1"/>
           <site name="axle4_spring_left" pos="0 0.559 -0.14"/>
           <site name="axle4_spring_right" pos="0 -0.559 -0.14"/>
+          <site name="axle4_center" pos="0 0 -0.14"/>
           <site name="axle4_hub_left" pos="0 0.9145 -0.14"/>
           <body name="axle4_wheel_left" pos="0 0.9145 -0.14">
             <joint name="axle4_spin_left" type="hinge" axis="0 1 0"/>
@@ -115,6 +119,7 @@
           <geom type="capsule" fromto="0 -0.9145 -0.14 0 0.9145 -0.14" size="0.06" rgba="0.3 0.3 0.3 1"/>
           <site name="axle5_spring_left" pos="0 0.559 -0.14"/>
           <site name="axle5_spring_right" pos="0 -0.559 -0.14"/>
+          <site name="axle5_center" pos="0 0 -0.14"/>
           <site name="axle5_hub_left" pos="0 0.9145 -0.14"/>
           <body name="axle5_wheel_left" pos="0 0.9145 -0.14">
             <joint name="axle5_spin_left" type="hinge" axis="0 1 0"/>
@@ -139,6 +144,7 @@
     <accelerometer name="tank_accel" site="tank_origin"/>
     <accelerometer name="tractor_accel" site="tractor_cg"/>
     <accelerometer name="trailer_accel" site="trailer_cg"/>
+    <accelerometer name="axle1_accel" site="axle1_center"/>
     <framequat name="tank_quat" objtype="site" objname="tank_origin"/>
   </sensor>
 </mujoco>

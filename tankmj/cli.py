@@ -80,15 +80,10 @@ def _build_parser():
     va.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
     va.add_argument("--recalibrate", action="store_true", help="find the calibrated steer again by root-finding")
     sw = sub.add_parser("sweep", help="run a sweep file (tanks x fills x inputs ...) into a resumable results table")
-    sw.add_argument("sweep", help="sweep .toml (see scenarios/sweeps/)")
-    sw.add_argument("--out", required=True, help="results folder (rerunning resumes it)")
-    sw.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
-    sw.add_argument("--engine", choices=("serial", "processes", "batch"), default="processes")
-    sw.add_argument("--dask", metavar="ADDRESS", help="send the runs to a dask.distributed scheduler ('local' starts one)")
-    sw.add_argument("--keep-logs", action="store_true", help="keep each run's MCAP log in OUT/logs/")
-    sw.add_argument("--restart", action="store_true", help="discard earlier results in OUT")
     sr = sub.add_parser("sweep-report", help="PNG maps from a sweep's results")
-    sr.add_argument("dir", help="the sweep's results folder")
+    from .sim.sweep import add_cli_arguments
+
+    add_cli_arguments(sw, sr)
 
     op = sub.add_parser("optimize", help="tank shape optimisation (SQP): pitch plane, roll plane, thesis tables")
     osub = op.add_subparsers(dest="what", parser_class=_Parser)
@@ -439,24 +434,6 @@ def cmd_validate(a):
     return 0
 
 
-def cmd_sweep(a):
-    from .sim.sweep import run_sweep
-
-    res = run_sweep(a.sweep, a.out, workers=a.workers, engine=a.engine, dask=a.dask, keep_logs=a.keep_logs,
-                    progress=True, restart=a.restart)
-    print(json.dumps({k: v for k, v in res.items() if not isinstance(v, (list, dict)) or k == "counts"}, default=str))
-    return 0
-
-
-def cmd_sweep_report(a):
-    from .sim.sweep import sweep_report
-
-    files = sweep_report(a.dir)
-    for f in files:
-        print(f)
-    return 0
-
-
 def _stderr(msg):
     print(msg, file=sys.stderr, flush=True)
 
@@ -498,9 +475,13 @@ def main(argv=None) -> int:
         if a.cmd == "validate":
             return cmd_validate(a)
         if a.cmd == "sweep":
-            return cmd_sweep(a)
+            from .sim.sweep import cli_sweep
+
+            return cli_sweep(a)
         if a.cmd == "sweep-report":
-            return cmd_sweep_report(a)
+            from .sim.sweep import cli_sweep_report
+
+            return cli_sweep_report(a)
         if a.cmd == "optimize":
             return cmd_optimize(a, "tankmj " + " ".join(sys.argv[1:] if argv is None else argv))
         parser.print_help()

@@ -62,6 +62,7 @@ def _axle_xml(name, x, z_rc, h_rc, r, track, spring_spacing, mass, roll_inertia,
         f'{pad}  <geom type="capsule" fromto="{_f(0, -track / 2, zw, 0, track / 2, zw)}" size="0.06" rgba="0.3 0.3 0.3 1"/>',
         f'{pad}  <site name="{name}_spring_left" pos="{_f(0, spring_spacing / 2, zw)}"/>',
         f'{pad}  <site name="{name}_spring_right" pos="{_f(0, -spring_spacing / 2, zw)}"/>',
+        f'{pad}  <site name="{name}_center" pos="{_f(0, 0, zw)}"/>',
     ]
     for side, y in (("left", track / 2), ("right", -track / 2)):
         wheel = [
@@ -142,6 +143,7 @@ def generate(p: Params | None = None, liquid_mass_kg: float = 33107.0, liquid_cg
     L.append('    <accelerometer name="tank_accel" site="tank_origin"/>')
     L.append('    <accelerometer name="tractor_accel" site="tractor_cg"/>')
     L.append('    <accelerometer name="trailer_accel" site="trailer_cg"/>')
+    L.append('    <accelerometer name="axle1_accel" site="axle1_center"/>')
     L.append('    <framequat name="tank_quat" objtype="site" objname="tank_origin"/>')
     L.append("  </sensor>")
     L.append("</mujoco>")
