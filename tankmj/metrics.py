@@ -70,3 +70,51 @@ def peaks(fz_history) -> dict:
         "dlf_peak": {n: float(np.nanmax(d[:, i])) for i, n in enumerate(names)},
         "dlf_min": {n: float(np.nanmin(d[:, i])) for i, n in enumerate(names)},
     }
+
+
+def rwa_j2179(ay_front, ay_last) -> float:
+    """Rearward amplification as SAE J2179 defines it for a lane change: the last unit's peak lateral
+    acceleration over root 2 times the RMS of the steer axle's (a sine's RMS is its amplitude / root 2)."""
+    ay_front, ay_last = np.asarray(ay_front, float), np.asarray(ay_last, float)
+    rms = float(np.sqrt(np.mean(ay_front**2)))
+    return float(np.max(np.abs(ay_last)) / (np.sqrt(2.0) * rms)) if rms > 0 else float("nan")
+
+
+def offtracking(front_xy, rear_xy) -> np.ndarray:
+    """Signed lateral offset (m, + to the left) of each rear-axle position from the path the front axle
+    traced, measured normal to that path at its nearest point (transient off-tracking, SAE J2179); NaN
+    where the nearest point is an end of the front path."""
+    from scipy.spatial import cKDTree
+
+    F = np.asarray(front_xy, float)
+    R = np.asarray(rear_xy, float)
+    out = np.full(len(R), np.nan)
+    if len(F) < 3:
+        return out
+    _, idx = cKDTree(F).query(R)
+    for k, (p, j) in enumerate(zip(R, idx)):
+        best = None
+        for a in (j - 1, j):
+            if a < 0 or a + 1 >= len(F):
+                continue
+            seg = F[a + 1] - F[a]
+            L2 = max(float(seg @ seg), 1e-12)
+            u = float((p - F[a]) @ seg) / L2
+            if 0.0 <= u <= 1.0:
+                q = F[a] + u * seg
+                d2 = float((p - q) @ (p - q))
+                if best is None or d2 < best[0]:
+                    best = (d2, seg / np.sqrt(L2), p - q)
+        if best is not None:
+            _, t, r = best
+            out[k] = t[0] * r[1] - t[1] * r[0]
+    return out
+
+
+def fit_circle(xy):
+    """Least-squares circle (Kasa fit) through points: (centre x, centre y, radius)."""
+    xy = np.asarray(xy, float)
+    A = np.c_[2 * xy, np.ones(len(xy))]
+    b = (xy**2).sum(1)
+    (cx, cy, c), *_ = np.linalg.lstsq(A, b, rcond=None)
+    return float(cx), float(cy), float(np.sqrt(c + cx * cx + cy * cy))

@@ -171,3 +171,27 @@ def test_liquid_and_solid_cargo_agree_at_rest():
         loads[label] = np.mean(fz, axis=0)
     np.testing.assert_allclose(loads["liquid"], loads["solid"], rtol=1e-2)
     assert loads["liquid"].sum() == pytest.approx(loads["solid"].sum(), rel=1e-3)  # the same weight
+
+
+def test_set_cargo_keeps_subtree_com_consistent():
+    """After a cargo mass change, MuJoCo's subtree com is the true mass-weighted centre (MuJoCo divides by
+    the compile-time body_subtreemass, which set_cargo must update)."""
+    import mujoco
+
+    v = Vehicle()
+    v.set_cargo(60000.0, [0.0, 0.0, 0.9], [20000.0, 9e5, 9e5, 0.0, 0.0, 0.0])
+    mujoco.mj_forward(v.model, v.data)
+    m, d = v.model, v.data
+    b = m.body("trailer").id
+    kids = [k for k in range(m.nbody) if _is_under(m, k, b)]
+    true = sum(m.body_mass[k] * d.xipos[k] for k in kids) / sum(m.body_mass[k] for k in kids)
+    np.testing.assert_allclose(d.subtree_com[b], true, atol=1e-9)
+    assert m.body_subtreemass[0] == pytest.approx(m.body_mass.sum())
+
+
+def _is_under(m, k, root):
+    while k > 0:
+        if k == root:
+            return True
+        k = m.body_parentid[k]
+    return False

@@ -32,7 +32,7 @@ DRIVE_AXLES = (1, 2)  # tractor tandem (0-based), driven when the scenario holds
 HOLD_TAU_S = 2.0  # assumed: speed-hold time constant (PI, critically damped), slow against the manoeuvres
 VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
                   "roll_trailer_deg", "articulation_deg", "ltr", "ax_trailer_g", "pitch_trailer_deg", "yaw_tractor_deg",
-                  "yaw_rate_tractor_deg_s", "x_m", "y_m", "x_axle5_m", "y_axle5_m")
+                  "yaw_rate_tractor_deg_s", "x_m", "y_m", "x_axle5_m", "y_axle5_m", "ay_axle1_g", "x_axle1_m", "y_axle1_m")
 LIQUID_FIELDS = ("cg_x_m", "cg_y_m", "cg_z_m", "shift_x_m", "shift_y_m", "shift_z_m", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2",
                  "Ixy_kgm2", "Ixz_kgm2", "Iyz_kgm2", "roll_moment_kNm", "pitch_moment_kNm")
 SETTLE_DAMPING_FACTOR = 10.0
@@ -76,7 +76,8 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
     veh.reset(scn.speed_m_s)
     D0 = veh.D.copy()
     sensor = lambda nm: m.sensor_adr[m.sensor(nm).id]  # noqa: E731
-    a_tr, a_tl = sensor("tractor_accel"), sensor("trailer_accel")
+    a_tr, a_tl, a_ax1 = sensor("tractor_accel"), sensor("trailer_accel"), sensor("axle1_accel")
+    s_ax1, s_ax5 = m.site("axle1_center").id, m.site("axle5_center").id
     s_tr, s_tl = m.site("tractor_cg").id, m.site("trailer_cg").id
     yaw_q = m.jnt_qposadr[m.joint("fifth_wheel_yaw").id]
     trailer = m.body("trailer").id
@@ -89,11 +90,11 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
         log.__enter__()
     if log is not None:
         _log_scene(log, veh, tank)
-    b_tractor, b_liquid, axle5 = m.body("tractor").id, m.body("liquid").id, m.body("axle5").id
+    b_tractor, b_liquid = m.body("tractor").id, m.body("liquid").id
     a_tk = veh.accel_adr
     veh_mass = float(m.body_subtreemass[1])
     static = table.lookup(0.0, 0.0, -1.0)
-    rec = {"t": [], "fz": [], "v": [], "liquid": []}
+    rec = {"t": [], "fz": [], "v": [], "liquid": [], "kappa": []}
     if log is not None:
         names = metrics.wheel_set_names()
         w_vehicle = log.row_writer("/vehicle", VEHICLE_FIELDS)
@@ -112,6 +113,7 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
         for _ in range(n_settle):
             veh.step()
         veh.D = D0
+        static_state = _trailer_roll_plane(veh)
         # the inputs over the whole run, computed once: steer angle, and the chamber pressure (treadle
         # pressure after the transport lag, through the first-order rise, exact for a sampled input)
         t_in = np.arange(n_run) * dt
@@ -135,7 +137,8 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
                 r2, p2, _ = _roll_pitch_yaw(d.xquat[trailer])
                 fz = veh.fz.copy()
                 ltr_now = float(metrics.ltr(fz))
-                rear = d.xpos[axle5]
+                rear = d.site_xpos[s_ax5]
+                front = d.site_xpos[s_ax1]
                 if scn.hold_speed:  # PI drive torque on the tractor tandem, off while braking (100 Hz)
                     err = v_hold - math.hypot(d.qvel[0], d.qvel[1])
                     if brake_in[i] > 0.0:
@@ -148,7 +151,7 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
                         _lateral_g(d, a_tr, s_tr), _lateral_g(d, a_tl, s_tl), math.degrees(r1), math.degrees(r2),
                         math.degrees(d.qpos[yaw_q]), ltr_now, _longitudinal_g(d, a_tl, s_tl), math.degrees(p2),
                         math.degrees(yaw1), math.degrees(d.qvel[5]), float(d.qpos[0]), float(d.qpos[1]),
-                        float(rear[0]), float(rear[1])]
+                        float(rear[0]), float(rear[1]), _lateral_g(d, a_ax1, s_ax1), float(front[0]), float(front[1])]
                 liq = veh.liquid_state if scn.liquid else static
                 f_body = -d.sensordata[a_tk:a_tk + 3] * table.mass_kg  # the liquid's body force, tank frame
                 cg = liq[:3]
@@ -157,6 +160,7 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
                 lrow = [*cg.tolist(), *(cg - table.static_cg_m).tolist(), *liq[3:9].tolist(), mx / 1e3, my / 1e3]
                 rec["t"].append(t)
                 rec["fz"].append(fz)
+                rec["kappa"].append(veh.kappa.copy())
                 rec["v"].append(vrow)
                 rec["liquid"].append(lrow)
                 if log is not None:
@@ -208,6 +212,7 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
             "liquid_roll_moment_peak_kNm": float(np.max(np.abs(lcol["roll_moment_kNm"]))),
             "liquid_pitch_moment_peak_kNm": float(np.max(np.abs(lcol["pitch_moment_kNm"]))),
         })
+        out_metrics.update(_manoeuvre_metrics(scn, np.array(rec["t"]), col, fz, np.array(rec["kappa"]), brake_in, dt))
         if status == "wheel_lift_off":
             # the lateral acceleration of the unit whose wheel lifted, at the lift-off record (quasi-static
             # only when the input was slow: see scenarios/standard/rollover_threshold.toml)
@@ -215,8 +220,13 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
             unit = "tractor" if veh.wheel_axle[k] < 3 else "trailer"
             out_metrics["lift_off_wheel"] = metrics.wheel_set_names()[k]
             out_metrics["lift_off_unit"] = unit
-            out_metrics["rollover_threshold_g"] = float(abs(col[f"ay_{unit}_g"][-1]))
+            ay_unit = np.abs(col[f"ay_{unit}_g"])
+            out_metrics["rollover_threshold_g"] = float(ay_unit[-1])
+            # quasi-static when the unit lifted at (near) its largest lateral acceleration; not so when it
+            # swung out first (tyres saturated: e.g. an overloaded trailer), then the value is no threshold
+            out_metrics["rollover_quasi_static"] = bool(ay_unit[-1] >= 0.9 * ay_unit.max())
             out_metrics["lift_off_t_s"] = float(rec["t"][-1])
+            out_metrics.update(_static_rollover_estimate(veh, static_state))
     wall = time.perf_counter() - t_wall
     return {"scenario": scn.name, "status": status, "message": message, "simulated_s": float(rec["t"][-1]) if rec["t"] else 0.0,
             "wall_s": wall, "metrics": out_metrics, "log": str(out) if out else None,
@@ -236,6 +246,81 @@ def _lateral_g(d, adr, site):
     if n < 1e-9:
         return 0.0
     return float((-vy * a[0] + vx * a[1]) / n / 9.80665)
+
+
+def _trailer_roll_plane(veh) -> dict:
+    """The semitrailer's roll-plane geometry now: cg height of everything it carries (body, tank cargo,
+    axles 4-5), its lateral offset from the centre of the axles' tracks (in the road plane, + left), and
+    the track of axles 4-5 (between the lumped wheel centres)."""
+    m, d = veh.model, veh.data
+    b = m.body("trailer").id
+    com = d.subtree_com[b]
+    hubs = d.site_xpos[veh.hub_site[6:10]]  # axle 4 left/right, axle 5 left/right
+    mid = hubs.mean(0)
+    lat = hubs[0] - hubs[1] + hubs[2] - hubs[3]
+    lat[2] = 0.0
+    track = float(np.linalg.norm(lat) / 2)
+    lat /= np.linalg.norm(lat)
+    return {"h_m": float(com[2]), "offset_m": float((com - mid) @ lat), "track_m": track}
+
+
+def _static_rollover_estimate(veh, static: dict) -> dict:
+    """Roll-plane statics of the semitrailer at lift-off: T / (2 h) at rest (rigid), and (T / 2 - dy) / h
+    with the cg's lateral offset dy measured at lift-off (suspension roll, tyre deflection and liquid shift
+    all in it). Neither counts the roll moment the fifth wheel passes to the tractor."""
+    now = _trailer_roll_plane(veh)
+    rigid = static["track_m"] / (2 * static["h_m"])
+    # the offset toward the outside of the turn: the lifting side is the one the offset points away from
+    dy = abs(now["offset_m"] - static["offset_m"])
+    return {"rollover_static_rigid_g": rigid, "rollover_static_compliant_g": (now["track_m"] / 2 - dy) / now["h_m"],
+            "trailer_cg_height_m": static["h_m"], "trailer_track_m": static["track_m"], "trailer_cg_offset_at_lift_m": dy}
+
+
+def _manoeuvre_metrics(scn, t, col, fz, kappa, brake_in, dt) -> dict:
+    """Measures of the standard manoeuvres, from the records (see scenarios/standard/)."""
+    out = {}
+    speed = col["speed_kmh"]
+    steering = np.max(np.abs(col["steer_deg"])) > 1e-6
+    if steering and len(t) > 10:
+        # J2179's RMS is over the manoeuvre: from the first to the last record with a steer input
+        act = np.flatnonzero(np.abs(col["steer_deg"]) > 1e-6)
+        w = slice(act[0], act[-1] + 1)
+        out["rwa_j2179"] = metrics.rwa_j2179(col["ay_axle1_g"][w], col["ay_trailer_g"])
+        off = metrics.offtracking(np.c_[col["x_axle1_m"], col["y_axle1_m"]], np.c_[col["x_axle5_m"], col["y_axle5_m"]])
+        if np.isfinite(off).any():
+            out["offtracking_peak_m"] = float(np.nanmax(np.abs(off)))
+            out["offtracking_end_m"] = float(off[np.isfinite(off)][-1])
+    moving = speed > 5.0
+    locked = (kappa < -0.9) & moving[:, None]
+    out["wheels_locked"] = [n for n, k in zip(metrics.wheel_set_names(), locked.any(0)) if k]
+    on = np.flatnonzero(brake_in > 0)
+    if len(on):
+        t_b = on[0] * dt  # the chamber pressure's first rise (after the lag)
+        braking = t >= t_b
+        if braking.sum() > 5:
+            v = speed[braking] / 3.6
+            tb = t[braking]
+            stop = np.flatnonzero(v < 1.0)
+            k_end = stop[0] if len(stop) else len(v) - 1
+            out["brake_start_s"] = float(t_b)
+            if k_end > 5:
+                out["decel_mean_g"] = float((v[0] - v[k_end]) / (tb[k_end] - tb[0]) / 9.80665)
+            axle = fz[:, 0::2] + fz[:, 1::2]
+            ref = axle[max(int(np.searchsorted(t, t_b)) - 1, 0)]
+            ratio = axle[braking] / ref
+            out["axle_load_ratio_max"] = {f"axle{k + 1}": float(r) for k, r in enumerate(ratio.max(0))}
+            out["axle_load_ratio_min"] = {f"axle{k + 1}": float(r) for k, r in enumerate(ratio.min(0))}
+            # braking in a turn: deviation of each unit from the circle it was on before the brakes acted
+            pre = (t >= t_b - 1.5) & (t < t_b)
+            if steering and pre.sum() > 20 and abs(col["yaw_rate_tractor_deg_s"][pre].mean()) > 0.5:
+                dev = {}
+                for unit, (xk, yk) in (("tractor", ("x_axle1_m", "y_axle1_m")), ("trailer", ("x_axle5_m", "y_axle5_m"))):
+                    cx, cy, r = metrics.fit_circle(np.c_[col[xk][pre], col[yk][pre]])
+                    rr = np.hypot(col[xk][braking] - cx, col[yk][braking] - cy) - r
+                    dev[unit] = float(rr[np.argmax(np.abs(rr))])
+                out["turn_radius_before_brake_m"] = r
+                out["lateral_deviation_m"] = dev
+    return out
 
 
 def _longitudinal_g(d, adr, site):

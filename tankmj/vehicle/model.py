@@ -155,7 +155,14 @@ class Vehicle:
     # --- cargo ----------------------------------------------------------------------------------
     def set_cargo(self, mass_kg, cg_m, inertia6):
         """Liquid body mass, cg (tank frame) and inertia (Ixx, Iyy, Izz, Ixy, Ixz, Iyz about the cg)."""
-        self.model.body_mass[self.liquid_body] = mass_kg
+        m = self.model
+        m.body_mass[self.liquid_body] = mass_kg
+        # body_subtreemass is a compile-time constant that mj_comPos divides by when it forms subtree_com:
+        # keep it consistent with the new mass (mj_setConst would do it but resets qpos0)
+        sub = m.body_mass.copy()
+        for b in range(m.nbody - 1, 0, -1):
+            sub[m.body_parentid[b]] += sub[b]
+        m.body_subtreemass[:] = sub
         self._write_inertia(np.asarray(cg_m, float), np.asarray(inertia6, float))
 
     def _write_inertia(self, cg, I6):

@@ -1,0 +1,98 @@
+"""The standard manoeuvres of scenarios/standard/: what must hold physically, and their metrics."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tankmj import metrics
+from tankmj.sim.run import run
+from tankmj.sim.scenario import load_scenario
+
+STD = Path(__file__).resolve().parents[1] / "scenarios" / "standard"
+
+
+def _run(name, *overrides, **kw):
+    return run(load_scenario(STD / f"{name}.toml", list(overrides)), **kw)
+
+
+@pytest.fixture(scope="module")
+def srt():
+    return {c: _run("rollover_threshold", f"cargo={c}")["metrics"] | {"status": None} for c in ("liquid", "solid")}
+
+
+def test_rollover_threshold_in_the_expected_range_and_liquid_lower(srt):
+    liq, sol = srt["liquid"]["rollover_threshold_g"], srt["solid"]["rollover_threshold_g"]
+    assert 0.3 < liq < sol < 0.6  # a tank semitrailer: ~0.3-0.45 g; the liquid's shift lowers it
+    assert srt["liquid"]["rollover_quasi_static"] and srt["solid"]["rollover_quasi_static"]
+    assert srt["liquid"]["lift_off_unit"] == "trailer" and srt["liquid"]["lift_off_wheel"].endswith("left")  # inner side
+
+
+def test_rollover_threshold_against_roll_plane_statics(srt):
+    """T/(2h) of the rigid trailer is an upper bound; with the cg's measured lateral offset at lift-off
+    (suspension roll, liquid shift) the statics land within 10 % of the simulated threshold (the rest is
+    the roll moment the fifth wheel passes to the tractor)."""
+    for m in srt.values():
+        assert m["rollover_static_rigid_g"] > m["rollover_threshold_g"]
+        assert m["rollover_static_compliant_g"] == pytest.approx(m["rollover_threshold_g"], rel=0.1)
+        t, h = m["trailer_track_m"], m["trailer_cg_height_m"]
+        assert m["rollover_static_rigid_g"] == pytest.approx(t / (2 * h))
+    # the liquid's cg moves further outward than the solid's (which only rolls with the body)
+    assert srt["liquid"]["trailer_cg_offset_at_lift_m"] > 2 * srt["solid"]["trailer_cg_offset_at_lift_m"]
+
+
+def test_lane_change_rearward_amplification():
+    m = _run("lane_change")["metrics"]
+    assert 0.12 < m["ay_tractor_peak_g"] < 0.2  # ISO 14791's level, ~0.15 g
+    assert 0.9 < m["rwa"] < 1.6 and 0.7 < m["rwa_j2179"] < 1.6
+    assert 0.0 < m["ltr_peak"] < 0.6
+    assert 0.05 < m["offtracking_peak_m"] < 1.0
+    assert m["wheels_locked"] == []
+
+
+def test_rwa_j2179_of_sines():
+    """A unit sine front and a 1.3x delayed rear: J2179's ratio is 1.3."""
+    t = np.linspace(0, 2.5, 2501)
+    front = np.sin(2 * math.pi * 0.4 * t)
+    rear = 1.3 * np.sin(2 * math.pi * 0.4 * (t - 0.3))
+    assert metrics.rwa_j2179(front, rear) == pytest.approx(1.3, rel=1e-3)
+
+
+def test_offtracking_of_a_parallel_path():
+    x = np.linspace(0, 100, 501)
+    front = np.c_[x, np.zeros_like(x)]
+    rear = np.c_[x[10:-10], np.full(len(x) - 20, -0.7)]  # 0.7 m to the right of the front's path
+    np.testing.assert_allclose(metrics.offtracking(front, rear), -0.7, atol=1e-12)
+
+
+def test_fit_circle():
+    a = np.linspace(0.2, 1.4, 50)
+    xy = np.c_[3 + 250 * np.cos(a), -4 + 250 * np.sin(a)]
+    np.testing.assert_allclose(metrics.fit_circle(xy), (3, -4, 250), atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def braking():
+    return {p: _run("straight_braking", f"brake.pressure_psi={p}", "duration_s=6")["metrics"] for p in (10, 30)}
+
+
+def test_straight_braking_pitch_plane(braking):
+    lo, hi = braking[10], braking[30]
+    assert 0.03 < lo["decel_mean_g"] < hi["decel_mean_g"] < 0.6
+    for m in (lo, hi):
+        assert m["ay_tractor_peak_g"] < 0.01  # no lateral response
+        assert m["axle_load_ratio_max"]["axle2"] > 1.05 and m["axle_load_ratio_min"]["axle5"] < 0.95  # load moves forward
+    assert hi["liquid_shift_peak_m"][0] > lo["liquid_shift_peak_m"][0] > 0.1
+    assert hi["liquid_pitch_moment_peak_kNm"] > lo["liquid_pitch_moment_peak_kNm"]
+
+
+def test_braking_in_a_turn_reports_deviation_and_lock():
+    m = _run("braking_in_turn")["metrics"]
+    assert 150 < m["turn_radius_before_brake_m"] < 500
+    assert set(m["lateral_deviation_m"]) == {"tractor", "trailer"}
+    assert all(math.isfinite(v) for v in m["lateral_deviation_m"].values())
+    assert isinstance(m["wheels_locked"], list)
+    assert m["decel_mean_g"] > 0.05 and m["speed_end_kmh"] < 60
