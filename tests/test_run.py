@@ -70,3 +70,34 @@ def test_cli_run_json(capsys):
     assert main(["run", str(SCEN / "static.toml"), "--set", "duration_s=0.3", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["status"] == "completed" and "ltr_peak" in d["metrics"] and "speed_end_kmh" in d["metrics"]
+
+
+def test_scene_free_surface_is_the_liquid_level(static_run):
+    """The 3D scene's free surface at rest: a flat polygon at the static level whose area is the tank's
+    horizontal section there (an independent cut of the mesh)."""
+    from tankmj.liquid.solve import LiquidSolver
+    from tankmj.tank.configs import config
+
+    res, out = static_run
+    scenes = read_run(out, ["/scene"])["/scene"]
+    surf = [e for _, msg in scenes for e in msg["entities"] if e["id"] == "free_surface"]
+    assert surf and all(s["frame_id"] == "tank" for s in surf)
+    tri = surf[-1]["triangles"][0]
+    P = np.array([[p["x"], p["y"], p["z"]] for p in tri["points"]])
+    level = LiquidSolver(config("T3")).solve(0.5).level_m
+    # a plane (the trailer stands pitched ~0.1 deg at rest, so it tilts slightly in the tank frame)
+    A = np.c_[P[:, :2], np.ones(len(P))]
+    coef, *_ = np.linalg.lstsq(A, P[:, 2], rcond=None)
+    assert np.abs(A @ coef - P[:, 2]).max() < 1e-6 and np.degrees(np.arctan(np.hypot(*coef[:2]))) < 0.3
+    assert coef[2] == pytest.approx(level, abs=0.01)
+    idx = np.array(tri["indices"]).reshape(-1, 3)
+    a = P[idx[:, 1], :2] - P[idx[:, 0], :2]
+    b = P[idx[:, 2], :2] - P[idx[:, 0], :2]
+    area = 0.5 * np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]).sum()
+    ref = config("T3").mesh().section(plane_origin=[0, 0, level], plane_normal=[0, 0, 1]).to_2D()[0].area
+    assert area == pytest.approx(ref, rel=0.02)
+    assert meta_status(out) == "completed"
+
+
+def meta_status(out):
+    return read_metadata(out)["run_status"]["simulation"]

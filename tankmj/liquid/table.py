@@ -283,6 +283,14 @@ class LiquidTable:
         v = np.einsum("nk,nkv->nv", w.reshape(len(s), 16), self._C[i, j])
         return (v * sgn)[:, :9]
 
+    def free_surface(self, fx: float, fy: float, fz: float) -> tuple[np.ndarray, float]:
+        """The free surface for body force f (tank frame): (unit normal pointing up, away from the
+        liquid; z-intercept in m at x = y = 0), from the table's tenth value."""
+        p, q = abs(fx / fz), abs(fy / fz)
+        z0 = float(self._interp(min(p, self.p_max), min(q, self.q_max))[9])  # symmetric in both mirrors
+        n = -np.array([fx, fy, fz], float)
+        return n / np.linalg.norm(n), z0
+
     @staticmethod
     def mirror_signs() -> tuple[np.ndarray, np.ndarray]:
         """Signs of the 9 looked-up values when p = fx/fz < 0 (mirror x) and when q = fy/fz < 0 (mirror y)."""

@@ -28,6 +28,7 @@ from ..vehicle.model import Vehicle
 from .scenario import Scenario
 
 RECORD_EVERY_S = 0.01  # record and log at 100 Hz
+SURFACE_EVERY = 10  # the free surface in the 3D scene at 10 Hz
 DRIVE_AXLES = (1, 2)  # tractor tandem (0-based), driven when the scenario holds its speed
 HOLD_TAU_S = 2.0  # assumed: speed-hold time constant (PI, critically damped), slow against the manoeuvres
 VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
@@ -90,6 +91,7 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
         log.__enter__()
     if log is not None:
         _log_scene(log, veh, tank)
+        section_mesh = tank.mesh(n_around=32, n_along=40)
     b_tractor, b_liquid = m.body("tractor").id, m.body("liquid").id
     a_tk = veh.accel_adr
     veh_mass = float(m.body_subtreemass[1])
@@ -169,6 +171,8 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False) -> dict:
                     w_liquid(t, lrow)
                     w_tyres(t, veh.kappa.tolist() + np.degrees(veh.alpha).tolist() + (veh.tire_fx / 1e3).tolist()
                             + (veh.tire_fy / 1e3).tolist())
+                    if (i // every) % SURFACE_EVERY == 0 and scn.liquid:
+                        _log_free_surface(log, t, section_mesh, table, -d.sensordata[a_tk:a_tk + 3])
                     w_tf(t, [*d.xpos[b_tractor], *d.xquat[b_tractor], *d.xpos[trailer], *d.xquat[trailer],
                              *d.xpos[b_liquid], *d.xquat[b_liquid], *cg, 1.0, 0.0, 0.0, 0.0])
                 if scn.end.wheel_lift_off and np.any(veh.fz <= 0.0):
@@ -350,6 +354,26 @@ def _log_scene(log, veh, tank):
                                              "color": {"r": 0.5, "g": 0.5, "b": 0.55, "a": 0.8}}]),
         entity("liquid_cg", "liquid_cg", spheres=[{"size": {"x": 0.3, "y": 0.3, "z": 0.3}, "color": {"r": 0.1, "g": 0.3, "b": 0.9, "a": 1.0}}]),
     ])
+
+
+def _log_free_surface(log, t, mesh, table, f):
+    """The liquid's free surface as a filled polygon in the tank frame: the plane normal to the body
+    force ``f`` at the table's level, cut by the tank's wall."""
+    from ..log import entity, mesh_triangles
+
+    if f[2] >= 0:
+        return
+    n, z0 = table.free_surface(*f)
+    try:
+        sec = mesh.section(plane_origin=[0.0, 0.0, z0], plane_normal=n)
+    except Exception:  # pragma: no cover - a degenerate cut: skip this frame
+        sec = None
+    if sec is None or not len(sec.discrete):
+        return
+    loop = max(sec.discrete, key=len)
+    k = len(loop)
+    faces = np.array([[0, j, j + 1] for j in range(1, k - 1)])
+    log.scene(t, [entity("free_surface", "tank", triangles=[mesh_triangles(loop, faces, color={"r": 0.15, "g": 0.45, "b": 0.95, "a": 0.6})])])
 
 
 def stderr_progress(msg):
