@@ -28,7 +28,7 @@ from ..vehicle.model import Vehicle
 from .scenario import Scenario
 
 RECORD_EVERY_S = 0.01  # record and log at 100 Hz
-SURFACE_EVERY = 10  # the free surface in the 3D scene at 10 Hz
+SURFACE_EVERY = 20  # the free surface in the 3D scene at 5 Hz (a mesh cut: ~2 ms each)
 DRIVE_AXLES = (1, 2)  # tractor tandem (0-based), driven when the scenario holds its speed
 HOLD_TAU_S = 2.0  # assumed: speed-hold time constant (PI, critically damped), slow against the manoeuvres
 VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
