@@ -127,8 +127,8 @@ def test_missing_base_and_bad_engine(tmp_path):
     with pytest.raises(TankmjError, match="base: .*does not exist"):
         load_sweep(p)
     with pytest.raises(TankmjError) as e:
-        run_sweep(p, tmp_path / "out", engine="batch")
-    assert e.value.field == "engine" and "not available yet" in str(e.value)
+        run_sweep(p, tmp_path / "out", engine="batch", keep_logs=True)
+    assert e.value.field == "keep_logs" and "no per-run logs" in str(e.value)
     with pytest.raises(TankmjError, match="engine: must be one of"):
         run_sweep(p, tmp_path / "out", engine="threads")
     with pytest.raises(TankmjError, match="workers"):

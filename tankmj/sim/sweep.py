@@ -595,6 +595,39 @@ def _serial(jobs, on_result, workers):
         on_result(run_job(j))
 
 
+BATCH_SIZE = 64  # simulations stepped together by the batch engine
+
+
+def _batch(jobs, on_result, workers):
+    """mujoco.batch.Batch: up to BATCH_SIZE runs at a time in this process (``workers`` threads); the rows of
+    a batch are written when it finishes."""
+    from .batch import run_batch
+    from .scenario import scenario_from_dict
+
+    for k in range(0, len(jobs), BATCH_SIZE):
+        chunk = jobs[k:k + BATCH_SIZE]
+        scns = []
+        for j in chunk:
+            try:
+                scns.append((j, scenario_from_dict(j["data"], base_dir=j["base_dir"], name=j["name"])))
+            except TankmjError as e:
+                on_result({"run_id": j["run_id"], "status": "invalid", "message": str(e), "wall_s": 0.0,
+                           "simulated_s": 0.0, "metrics": {}})
+        if not scns:
+            continue
+        try:
+            res = run_batch([sc for _, sc in scns], nthread=workers)
+        except Exception as e:  # the whole batch failed: a row each, not a crashed sweep
+            st = "failed" if isinstance(e, TankmjError) else "error"
+            for j, _ in scns:
+                on_result({"run_id": j["run_id"], "status": st, "message": f"{type(e).__name__}: {e}", "wall_s": 0.0,
+                           "simulated_s": 0.0, "metrics": {}})
+            continue
+        for (j, _), r in zip(scns, res):
+            on_result({"run_id": j["run_id"], "status": r["status"], "message": r["message"], "wall_s": r["wall_s"],
+                       "simulated_s": r["simulated_s"], "metrics": r["metrics"]})
+
+
 def _mp_context():
     import multiprocessing as mp
 
@@ -818,8 +851,8 @@ def run_sweep(sweep_path, out_dir, workers=None, engine="processes", dask=None, 
 
     ``engine``: ``"serial"`` (this process), ``"processes"`` (a process pool of ``workers``,
     default ``os.cpu_count()``), ``"dask"`` (with ``dask="local"``, the default, a LocalCluster of
-    ``workers`` single-threaded processes; else ``dask`` is a scheduler address) or ``"batch"`` (not
-    yet). Giving ``dask`` selects the dask engine. ``keep_logs`` writes ``out_dir/logs/RUN.mcap``.
+    ``workers`` single-threaded processes; else ``dask`` is a scheduler address) or ``"batch"``
+    (``mujoco.batch.Batch``, up to BATCH_SIZE runs stepped together on ``workers`` threads). Giving ``dask`` selects the dask engine. ``keep_logs`` writes ``out_dir/logs/RUN.mcap``.
     ``progress``: True prints a progress line on stderr, a callable gets each line, False is quiet.
     ``restart`` discards the results in ``out_dir`` first. Runs already in ``results.csv`` are not
     rerun; the manifest must match (same base scenario, set, axes and tankmj code).
@@ -832,8 +865,8 @@ def run_sweep(sweep_path, out_dir, workers=None, engine="processes", dask=None, 
         engine = "dask"
     elif engine == "dask":
         dask = "local"
-    if engine == "batch":
-        raise TankmjError("engine", "batch (cluster job arrays) is not available yet; use serial, processes or --dask")
+    if engine == "batch" and keep_logs:
+        raise TankmjError("keep_logs", "the batch engine writes no per-run logs; use --engine processes for --keep-logs")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise TankmjError("workers", f"must be an integer >= 1, got {workers!r}")
     if dask is not None and (not isinstance(dask, str) or not dask.strip()):
@@ -901,7 +934,7 @@ def run_sweep(sweep_path, out_dir, workers=None, engine="processes", dask=None, 
                  f"({engine}{'' if engine == 'serial' else f', {n_workers} workers'}) -> {out / RESULTS}")
         lost = None
         if runnable:
-            run_engine = {"serial": _serial, "processes": _processes}.get(engine) or _dask(dask)
+            run_engine = {"serial": _serial, "processes": _processes, "batch": _batch}.get(engine) or _dask(dask)
             try:
                 run_engine(runnable, on_result, n_workers)
             except _Lost as e:
@@ -1112,7 +1145,7 @@ def add_cli_arguments(sweep_parser, report_parser=None):
     p.add_argument("--out", required=True, help="output folder: results.csv, sweep.json, logs/ (rerun it to resume)")
     p.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
     p.add_argument("--engine", default="processes", choices=["serial", "processes", "batch"],
-                   help="serial | processes (default) | batch (not yet)")
+                   help="serial | processes (default) | batch (mujoco.batch.Batch, 64 runs at a time)")
     p.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run on dask: 'local' (a LocalCluster of --workers processes) or a scheduler address")
     p.add_argument("--keep-logs", action="store_true", help="keep each run's MCAP log in OUT/logs/RUN.mcap")

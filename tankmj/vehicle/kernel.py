@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 COEFS = (
     "FNOMIN", "LFZO", "UNLOADED_RADIUS", "VERTICAL_STIFFNESS", "LCZ", "VERTICAL_DAMPING",
@@ -153,11 +153,12 @@ IP_BOUNCE_Q, IP_ROLL_Q, IP_BOUNCE_D, IP_ROLL_D = 0, 5, 10, 15  # 5 each
 IP_STEER_Q, IP_STEER_D = 20, 22  # 2 each
 IP_ACCEL, IP_LIQUID_BODY, IP_USE_LIQUID, IP_RELAX = 24, 25, 26, 27
 N_IP = 28
-FP_SPIN_EPS, FP_KP, FP_KD, FP_STEER, FP_DT, FP_PMAX, FP_QMAX = 0, 1, 2, 3, 4, 5, 6
+FP_SPIN_EPS, FP_KP, FP_KD, FP_STEER, FP_DT, FP_PMAX, FP_QMAX, FP_BRAKE_P = 0, 1, 2, 3, 4, 5, 6, 7
 FP_K1, FP_K2, FP_D, FP_HS = 8, 13, 18, 23  # 5 each
 FP_NT = 28  # 10 wheel sides: tyres per side
 FP_SGNP, FP_SGNQ = 38, 47  # 9 each: mirror signs of the liquid table's quadrants
-N_FP = 56
+FP_GAIN = 56  # 10 wheel sides: brake torque per Pa of (chamber - push-out) pressure; FP_BRAKE_P holds that pressure
+N_FP = 66
 WI_HUB_SITE, WI_HUB_BODY, WI_WHEEL_BODY, WI_SPIN_DOF = 0, 1, 2, 3  # rows of the (4, 10) wheel index array
 
 
@@ -211,7 +212,8 @@ def _wheels(c, wi, fp, relax, brake, drive, slip, site_xpos, site_xmat, cvel, ro
         xfrc[wb, 3] = -dz * Fy
         xfrc[wb, 4] = dz * Fx
         xfrc[wb, 5] = mz
-        qfrc[sd] += drive[i] - brake[i] * min(max(omega / spin_eps, -1.0), 1.0)
+        tb = brake[i] + fp[FP_BRAKE_P] * fp[FP_GAIN + i]
+        qfrc[sd] += drive[i] - tb * min(max(omega / spin_eps, -1.0), 1.0)
         diag[0, i], diag[1, i], diag[2, i], diag[3, i], diag[4, i] = fz, fx, fy, kappa, alpha
 
 
@@ -359,4 +361,37 @@ def coupled(coef, ip, wi, fp, brake, drive, slip, site_xpos, site_xmat, cvel, su
     _suspension_steer_packed(ip, fp, qpos, qvel, qfrc)
     if ip[IP_USE_LIQUID] != 0:
         _liquid(ip, fp, sensordata, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, liq)
+    return True
+
+
+@njit(cache=True, parallel=True)
+def coupled_batch(coef, ip, wi, FP, BRAKE, DRIVE, SLIP, SITE_XPOS, SITE_XMAT, CVEL, SUBTREE_COM, QPOS, QVEL, SENS,
+                  XFRC, QFRC, BIPOS, BINERTIA, BIQUAT, TP, TQ, TIP, TIQ, TC, NP, NQ, USE_LIQ, DIAG, LIQ, ACTIVE, FAILED):
+    """:func:`coupled` for every active simulation of a batch: the arrays carry a leading simulation axis
+    (the tables padded to the largest grid, ``NP``/``NQ`` their true sizes). A simulation whose state is
+    not finite is marked in ``FAILED`` and skipped; returns False when any failed."""
+    relax = ip[IP_RELAX] != 0
+    for s in prange(QPOS.shape[0]):  # the simulations are independent: in parallel over the cores
+        if ACTIVE[s] == 0:
+            continue
+        finite = True
+        for k in range(QPOS.shape[1]):
+            if not math.isfinite(QPOS[s, k]):
+                finite = False
+                break
+        if not finite:
+            FAILED[s] = 1
+            continue
+        XFRC[s, :, :] = 0.0
+        QFRC[s, :] = 0.0
+        _wheels(coef, wi, FP[s], relax, BRAKE[s], DRIVE[s], SLIP[s], SITE_XPOS[s], SITE_XMAT[s], CVEL[s],
+                SUBTREE_COM[s, 1], QVEL[s], XFRC[s], QFRC[s], DIAG[s])
+        _suspension_steer_packed(ip, FP[s], QPOS[s], QVEL[s], QFRC[s])
+        if USE_LIQ[s] != 0:
+            p, q = NP[s], NQ[s]
+            _liquid(ip, FP[s], SENS[s], BIPOS[s], BINERTIA[s], BIQUAT[s], TP[s, :p], TQ[s, :q], TIP[s, :p - 1],
+                    TIQ[s, :q - 1], TC[s], LIQ[s])
+    for s in range(FAILED.shape[0]):
+        if FAILED[s] != 0 and ACTIVE[s] != 0:
+            return False
     return True

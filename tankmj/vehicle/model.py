@@ -242,7 +242,8 @@ class Vehicle:
         d.xfrc_applied[self.wheel_body, :3] = F
         d.xfrc_applied[self.wheel_body, 3:] = torque
         # brakes: torque opposing the spin, ramped near zero spin ------------------------------------------------------
-        d.qfrc_applied[self.spin_dof] += self.drive_torque - self.brake_torque * np.clip(omega / SPIN_EPS, -1.0, 1.0)
+        tb = self.brake_torque + self._fp[K.FP_BRAKE_P] * self._fp[K.FP_GAIN:K.FP_GAIN + len(omega)]
+        d.qfrc_applied[self.spin_dof] += self.drive_torque - tb * np.clip(omega / SPIN_EPS, -1.0, 1.0)
 
     def _suspension_steer(self):
         d = self.data
@@ -271,7 +272,13 @@ class Vehicle:
                 self._write_inertia(v[:3], v[3:9])
 
     def step(self):
+        """One step: the forces from the current kinematics, mj_step2 integrates, mj_step1 makes the
+        position- and velocity-dependent fields current at the new state (what a persistent
+        ``mujoco.batch.Batch.step(stage=mjSTAGE_VEL)`` does; the accelerometer the liquid reads is the
+        previous step's, computed in its mj_step2). ``reset`` leaves everything current."""
+        m, d = self.model, self.data
         if not self.apply_forces():
-            raise TankmjError("simulation", f"diverged at t = {self.data.time:.3f} s")
-        mujoco.mj_step(self.model, self.data)
+            raise TankmjError("simulation", f"diverged at t = {d.time:.3f} s")
+        mujoco.mj_step2(m, d)
+        mujoco.mj_step1(m, d)
 

@@ -1,0 +1,335 @@
+"""The stepping loop shared by a single run and a batch of runs (``mujoco.batch.Batch``).
+
+A *stepper* holds ``nsim`` simulations of the same MJCF and exposes their
+state as ``(nsim, ...)`` arrays (for one run: views of its MjData); the loop
+here sets the inputs, calls the stepper's compiled force kernel and its step,
+and every 10 ms copies a few raw arrays into a :class:`Recorder` (one
+vectorised copy for all simulations). Everything a run reports (lateral
+accelerations, roll, LTR, liquid shift and moments ...) is derived from those
+raw records afterwards, vectorised over time, by :func:`derive`, so that both
+engines share one definition and the per-step Python stays small.
+
+Step order: forces from the current kinematics, then ``mj_step2``
+(integrate), then ``mj_step1`` (position and velocity stages at the new
+state): what a persistent ``Batch.step(stage=mjSTAGE_VEL)`` does. The
+accelerometers (the liquid's body force) are the previous step's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import mujoco
+import numpy as np
+from scipy.signal import lfilter
+
+from .. import metrics
+from ..vehicle import kernel as K
+
+RECORD_EVERY_S = 0.01  # record (and log) at 100 Hz
+SETTLE_DAMPING_FACTOR = 10.0
+DRIVE_AXLES = (1, 2)  # tractor tandem (0-based), driven when the scenario holds its speed
+HOLD_TAU_S = 2.0  # assumed: speed-hold time constant (PI, critically damped), slow against the manoeuvres
+G = 9.80665
+
+VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
+                  "roll_trailer_deg", "articulation_deg", "ltr", "ax_trailer_g", "pitch_trailer_deg", "yaw_tractor_deg",
+                  "yaw_rate_tractor_deg_s", "x_m", "y_m", "x_axle5_m", "y_axle5_m", "ay_axle1_g", "x_axle1_m", "y_axle1_m")
+LIQUID_FIELDS = ("cg_x_m", "cg_y_m", "cg_z_m", "shift_x_m", "shift_y_m", "shift_z_m", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2",
+                 "Ixy_kgm2", "Ixz_kgm2", "Iyz_kgm2", "roll_moment_kNm", "pitch_moment_kNm")
+
+
+class Layout:
+    """Where things are in the model's arrays (the same for every simulation of one MJCF)."""
+
+    def __init__(self, veh):
+        m = veh.model
+        sensor = lambda nm: int(m.sensor_adr[m.sensor(nm).id])  # noqa: E731
+        self.a_tractor, self.a_trailer, self.a_axle1 = sensor("tractor_accel"), sensor("trailer_accel"), sensor("axle1_accel")
+        self.a_tank = int(veh.accel_adr)
+        self.sites_mat = np.array([m.site(n).id for n in ("tractor_cg", "trailer_cg", "axle1_center")])
+        self.sites_pos = np.array([m.site(n).id for n in ("axle1_center", "axle5_center")])
+        self.bodies = np.array([m.body(n).id for n in ("tractor", "trailer", "liquid")])
+        self.trailer = int(m.body("trailer").id)
+        self.yaw_q = int(m.jnt_qposadr[m.joint("fifth_wheel_yaw").id])
+        self.trailer_hubs = np.asarray(veh.hub_site[6:10])
+        self.wheel_axle = np.asarray(veh.wheel_axle)
+        self.drive_sides = np.isin(veh.wheel_axle, DRIVE_AXLES)
+        self.r0 = float(veh.r0)
+
+
+class Recorder:
+    """Raw 100 Hz records of ``nsim`` simulations, preallocated; ``take`` copies the current state."""
+
+    def __init__(self, nsim: int, nrec: int, nq: int, nv: int, nsens: int):
+        self.n = np.zeros(nsim, dtype=int)  # records taken per simulation
+        self.step = np.zeros(nrec, dtype=int)  # input index of each record
+        self.qpos = np.zeros((nrec, nsim, nq))
+        self.qvel = np.zeros((nrec, nsim, nv))
+        self.xpos = np.zeros((nrec, nsim, 3, 3))
+        self.xquat = np.zeros((nrec, nsim, 3, 4))
+        self.site_mat = np.zeros((nrec, nsim, 3, 9))
+        self.site_pos = np.zeros((nrec, nsim, 2, 3))
+        self.sens = np.zeros((nrec, nsim, nsens))
+        self.diag = np.zeros((nrec, nsim, 5, 10))
+        self.liq = np.zeros((nrec, nsim, 9))
+
+    def take(self, k: int, step: int, s, lay: Layout, active):
+        self.step[k] = step
+        self.qpos[k] = s.qpos
+        self.qvel[k] = s.qvel
+        self.xpos[k] = s.xpos[:, lay.bodies]
+        self.xquat[k] = s.xquat[:, lay.bodies]
+        self.site_mat[k] = s.site_xmat[:, lay.sites_mat]
+        self.site_pos[k] = s.site_xpos[:, lay.sites_pos]
+        self.sens[k] = s.sensordata
+        self.diag[k] = s.diag
+        self.liq[k] = s.lstate[:, :9]
+        self.n[active] = k + 1
+
+
+def _rpy(q):
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def _planar_g(R9, acc, vxy):
+    """Lateral and longitudinal acceleration (g) in the road plane relative to the velocity ``vxy``: the
+    accelerometer's proper acceleration turned to the world frame plus gravity (a body-frame reading
+    would also carry g sin(roll))."""
+    a = np.einsum("nij,nj->ni", R9.reshape(-1, 3, 3), acc)
+    a[:, 2] -= G
+    vx, vy = vxy[:, 0], vxy[:, 1]
+    n = np.hypot(vx, vy)
+    ok = n >= 1e-9
+    ns = np.where(ok, n, 1.0)
+    lat = np.where(ok, (-vy * a[:, 0] + vx * a[:, 1]) / ns / G, 0.0)
+    lon = np.where(ok, (vx * a[:, 0] + vy * a[:, 1]) / ns / G, 0.0)
+    return lat, lon
+
+
+def derive(rec: Recorder, sim: int, lay: Layout, inputs: dict, liquid: bool, static9, static_cg, mass_kg, k0=0, k1=None):
+    """The named /vehicle and /liquid columns and the wheel records of one simulation, records k0..k1."""
+    k1 = rec.n[sim] if k1 is None else k1
+    sl = slice(k0, k1)
+    qpos, qvel = rec.qpos[sl, sim], rec.qvel[sl, sim]
+    idx = rec.step[sl]
+    sens = rec.sens[sl, sim]
+    mat = rec.site_mat[sl, sim]
+    vxy = qvel[:, :2]
+    ay1, _ = _planar_g(mat[:, 0], sens[:, lay.a_tractor:lay.a_tractor + 3], vxy)
+    ay2, ax2 = _planar_g(mat[:, 1], sens[:, lay.a_trailer:lay.a_trailer + 3], vxy)
+    ay0, _ = _planar_g(mat[:, 2], sens[:, lay.a_axle1:lay.a_axle1 + 3], vxy)
+    r1, _, yaw1 = _rpy(qpos[:, 3:7])
+    r2, p2, _ = _rpy(rec.xquat[sl, sim, 1])
+    fz = rec.diag[sl, sim, 0]
+    pos = rec.site_pos[sl, sim]
+    col = {
+        "speed_kmh": 3.6 * np.hypot(vxy[:, 0], vxy[:, 1]), "steer_deg": np.degrees(inputs["steer"][idx]),
+        "chamber_pressure_kPa": inputs["chamber"][idx] / 1e3, "ay_tractor_g": ay1, "ay_trailer_g": ay2,
+        "roll_tractor_deg": np.degrees(r1), "roll_trailer_deg": np.degrees(r2),
+        "articulation_deg": np.degrees(qpos[:, lay.yaw_q]), "ltr": metrics.ltr(fz), "ax_trailer_g": ax2,
+        "pitch_trailer_deg": np.degrees(p2), "yaw_tractor_deg": np.degrees(yaw1),
+        "yaw_rate_tractor_deg_s": np.degrees(qvel[:, 5]), "x_m": qpos[:, 0], "y_m": qpos[:, 1],
+        "x_axle5_m": pos[:, 1, 0], "y_axle5_m": pos[:, 1, 1], "ay_axle1_g": ay0, "x_axle1_m": pos[:, 0, 0],
+        "y_axle1_m": pos[:, 0, 1],
+    }
+    liq = rec.liq[sl, sim] if liquid else np.broadcast_to(static9, (k1 - k0, 9))
+    cg = liq[:, :3]
+    f = -sens[:, lay.a_tank:lay.a_tank + 3] * mass_kg  # the liquid's body force (weight and inertia), tank frame
+    lcol = {
+        "cg_x_m": cg[:, 0], "cg_y_m": cg[:, 1], "cg_z_m": cg[:, 2],
+        "shift_x_m": cg[:, 0] - static_cg[0], "shift_y_m": cg[:, 1] - static_cg[1], "shift_z_m": cg[:, 2] - static_cg[2],
+        "Ixx_kgm2": liq[:, 3], "Iyy_kgm2": liq[:, 4], "Izz_kgm2": liq[:, 5], "Ixy_kgm2": liq[:, 6], "Ixz_kgm2": liq[:, 7],
+        "Iyz_kgm2": liq[:, 8],
+        "roll_moment_kNm": (cg[:, 1] * f[:, 2] - cg[:, 2] * f[:, 1]) / 1e3,
+        "pitch_moment_kNm": (cg[:, 2] * f[:, 0] - cg[:, 0] * f[:, 2]) / 1e3,
+    }
+    return col, lcol, rec.diag[sl, sim]
+
+
+def trailer_roll_plane(subtree_com, site_xpos, lay: Layout) -> dict:
+    """The semitrailer's roll-plane geometry now: cg height of everything it carries (body, tank cargo,
+    axles 4-5), its lateral offset from the centre of the axles' tracks (in the road plane, + left), and
+    the track of axles 4-5 (between the lumped wheel centres)."""
+    com = subtree_com[lay.trailer]
+    hubs = site_xpos[lay.trailer_hubs]  # axle 4 left/right, axle 5 left/right
+    mid = hubs.mean(0)
+    lat = hubs[0] - hubs[1] + hubs[2] - hubs[3]
+    lat[2] = 0.0
+    track = float(np.linalg.norm(lat) / 2)
+    lat /= np.linalg.norm(lat)
+    return {"h_m": float(com[2]), "offset_m": float((com - mid) @ lat), "track_m": track}
+
+
+def inputs_of(scn, p) -> dict:
+    """The inputs over the whole run, computed once: steer angle and the chamber pressure (treadle pressure
+    after the transport lag through the first-order rise, exact for a sampled input, thesis 4.2.5)."""
+    br = p["brakes"]
+    dt = scn.timestep_s
+    n = int(round(scn.duration_s / dt))
+    t = np.arange(n) * dt
+    treadle = np.asarray(scn.brake(t - br["lag_s"]), float)
+    e = math.exp(-dt / br["rise_time_s"])
+    chamber = lfilter([1.0 - e], [1.0, -e], treadle)
+    return {"steer": np.asarray(scn.steer(t), float), "chamber": chamber,
+            "brake": np.maximum(chamber - br["pushout_pressure_Pa"], 0.0),
+            "gain": np.repeat(np.asarray(br["torque_gain_Nm_per_Pa"]), 2)}
+
+
+def simulate(stepper, scns, inputs, progress=None, on_record=None):
+    """Settle, then run every simulation through its inputs with end conditions; returns
+    (Recorder, statuses, messages, static roll-plane states, lift-off roll-plane states, loop seconds, steps)."""
+    nsim = stepper.nsim
+    dt = scns[0].timestep_s
+    lay = stepper.layout
+    n_settle = int(round(scns[0].settle_s / dt))
+    n_run = max(len(i["steer"]) for i in inputs)
+    every = max(1, int(round(RECORD_EVERY_S / dt)))
+    rec = Recorder(nsim, (n_run + every - 1) // every, stepper.nq, stepper.nv, stepper.nsens)
+    status = ["completed"] * nsim
+    message = [""] * nsim
+    active = np.ones(nsim, dtype=bool)
+    lift_state = [None] * nsim
+    steer = np.zeros((nsim, n_run))
+    brake = np.zeros((nsim, n_run))
+    gain = np.array([i["gain"] for i in inputs])
+    for s, i in enumerate(inputs):
+        steer[s, :len(i["steer"])] = i["steer"]
+        brake[s, :len(i["brake"])] = i["brake"]
+    n_own = np.array([len(i["steer"]) for i in inputs])
+    hold = np.array([sc.hold_speed for sc in scns])
+    v_hold = np.array([sc.speed_m_s for sc in scns])
+    e_int = np.zeros(nsim)
+    wl = np.array([sc.end.wheel_lift_off for sc in scns])
+    max_roll = np.array([sc.end.max_roll_rad for sc in scns])
+    min_speed = np.array([sc.min_speed_end_m_s if sc.min_speed_end_m_s is not None else -1.0 for sc in scns])
+    fp, drive = stepper.fp, stepper.drive
+    fp[:, K.FP_GAIN:K.FP_GAIN + 10] = gain
+    mass = stepper.vehicle_mass
+    set_inputs = stepper.input_setter(steer, brake)
+    t_loop = time.perf_counter()
+    steps = 0
+    D0 = fp[:, K.FP_D:K.FP_D + 5].copy()
+    fp[:, K.FP_D:K.FP_D + 5] = D0 * SETTLE_DAMPING_FACTOR
+    for _ in range(n_settle):
+        if not stepper.advance():
+            break
+    fp[:, K.FP_D:K.FP_D + 5] = D0
+    static_state = [trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay) for s in range(nsim)]
+    for s in np.flatnonzero(stepper.failed):
+        status[s], message[s], active[s] = "diverged", f"diverged while settling at t = {stepper.time(s):.3f} s", False
+    k = 0
+    advance = stepper.advance
+    for i in range(n_run):
+        set_inputs(i)
+        ok = advance()
+        steps = i + 1
+        if not ok:
+            for s in np.flatnonzero(stepper.failed & active):
+                status[s], message[s] = "diverged", f"diverged at t = {(i + 1) * dt:.3f} s"
+                active[s] = False
+                stepper.deactivate(s)
+        if i % every == 0:
+            rec.take(k, i, stepper, lay, active)
+            k += 1
+            t = (i + 1) * dt  # the time of the state after this step (what a record holds)
+            qv = stepper.qvel
+            speed = np.hypot(qv[:, 0], qv[:, 1])
+            if hold.any():  # PI drive torque on the tractor tandem, off while braking (100 Hz)
+                err = v_hold - speed
+                on = hold & (brake[:, i] <= 0.0)
+                e_int = np.where(on, e_int + err * every * dt, e_int)
+                tq = np.where(on, np.maximum(0.0, mass * lay.r0 * (err / HOLD_TAU_S + e_int / HOLD_TAU_S**2 / 4)), 0.0)
+                drive[:] = np.where(lay.drive_sides, tq[:, None] / lay.drive_sides.sum(), 0.0)
+            fz = stepper.diag[:, 0]
+            r1 = _rpy(stepper.qpos[:, 3:7])[0]
+            r2 = _rpy(stepper.xquat[:, lay.trailer])[0]
+            ends = []
+            for s in np.flatnonzero(active):
+                if i + 1 >= n_own[s]:
+                    ends.append((s, "completed", ""))
+                elif wl[s] and np.any(fz[s] <= 0.0):
+                    ends.append((s, "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s"))
+                elif max(abs(r1[s]), abs(r2[s])) > max_roll[s]:
+                    ends.append((s, "rolled_over", f"roll beyond {math.degrees(max_roll[s]):g} deg at t = {t:.2f} s"))
+                elif speed[s] < min_speed[s]:
+                    ends.append((s, "stopped", f"speed below {scns[s].end.min_speed_kmh:g} km/h at t = {t:.2f} s"))
+            for s, st, msg in ends:
+                status[s], message[s] = st, msg
+                if st == "wheel_lift_off":
+                    lift_state[s] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
+                active[s] = False
+                stepper.deactivate(s)
+            if on_record is not None:
+                on_record(rec, k)
+            if not active.any():
+                break
+        if progress and i % 2000 == 0 and i:
+            progress(f"  t = {(i + 1) * dt:5.1f} s")
+    return rec, status, message, static_state, lift_state, time.perf_counter() - t_loop, n_settle + steps
+
+
+class SerialStepper:
+    """One simulation: the vehicle's own MjData, seen as (1, ...) arrays."""
+
+    nsim = 1
+
+    def __init__(self, veh):
+        m, d = veh.model, veh.data
+        self.veh = veh
+        self.layout = Layout(veh)
+        self.nq, self.nv, self.nsens = m.nq, m.nv, m.nsensordata
+        self.qpos, self.qvel = d.qpos[None], d.qvel[None]
+        self.xpos, self.xquat = d.xpos[None], d.xquat[None]
+        self.site_xpos, self.site_xmat = d.site_xpos[None], d.site_xmat[None]
+        self.subtree_com = d.subtree_com[None]
+        self.sensordata = d.sensordata[None]
+        self.diag = veh._diag[None] if veh.compiled else None
+        self.lstate = veh._lstate[None] if hasattr(veh, "_lstate") else veh.liquid_state[None]
+        self.fp = veh._fp[None]
+        self.brake = veh.brake_torque[None]
+        self.drive = veh.drive_torque[None]
+        self.vehicle_mass = float(m.body_subtreemass[1])
+        self.failed = np.zeros(1, dtype=bool)
+        self._ok = True
+        if not veh.compiled:
+            raise ValueError("the run loop needs the compiled vehicle")
+        self._kernel, self._args = veh._coupled, veh._args
+        self._m, self._d = m, d
+        self._step1, self._step2 = mujoco.mj_step1, mujoco.mj_step2
+
+    def input_setter(self, steer, brake):
+        """set(i): the step's steer angle and brake pressure into the packed parameters (Python floats: the
+        cheapest per-step write)."""
+        fp = self.veh._fp
+        st, br = steer[0].tolist(), brake[0].tolist()
+        a, b = K.FP_STEER, K.FP_BRAKE_P
+
+        def set_(i):
+            fp[a] = st[i]
+            fp[b] = br[i]
+
+        return set_
+
+    def advance(self) -> bool:
+        """One step; False when the simulation has ended (diverged or deactivated)."""
+        if not self._ok:
+            return False
+        if not self._kernel(*self._args):
+            self._ok = False
+            self.failed[0] = True
+            return False
+        self._step2(self._m, self._d)
+        self._step1(self._m, self._d)
+        return True
+
+    def time(self, s):
+        return float(self.veh.data.time)
+
+    def deactivate(self, s):
+        self._ok = False
