@@ -14,12 +14,19 @@ the tolerance).
 
 from __future__ import annotations
 
-import time
+import os
+
+# the batch kernel is parallel (numba, OpenMP) and alternates with MuJoCo's own thread pool every step:
+# OpenMP's default spin-waiting after each parallel region takes the cores from MuJoCo (measured: 27 us
+# per sim-step against 16-18 with passive waiting at 64 sims on 2 cores). Set before OpenMP starts.
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+import time  # noqa: E402
 from collections import defaultdict
 
-import mujoco
-import mujoco.batch
-import numpy as np
+import mujoco  # noqa: E402
+import mujoco.batch  # noqa: E402
+import numpy as np  # noqa: E402
 
 from ..errors import TankmjError
 from ..vehicle import kernel as K

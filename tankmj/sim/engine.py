@@ -249,15 +249,20 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None):
             fz = stepper.diag[:, 0]
             r1 = _rpy(stepper.qpos[:, 3:7])[0]
             r2 = _rpy(stepper.xquat[:, lay.trailer])[0]
+            # end conditions, vectorised over the simulations (the first that holds names the status)
+            done_ = active & (i + 1 >= n_own)
+            lift = active & ~done_ & wl & np.any(fz <= 0.0, axis=1)
+            roll = active & ~done_ & ~lift & (np.maximum(np.abs(r1), np.abs(r2)) > max_roll)
+            slow = active & ~done_ & ~lift & ~roll & (speed < min_speed)
             ends = []
-            for s in np.flatnonzero(active):
-                if i + 1 >= n_own[s]:
+            for s in np.flatnonzero(done_ | lift | roll | slow):
+                if done_[s]:
                     ends.append((s, "completed", ""))
-                elif wl[s] and np.any(fz[s] <= 0.0):
+                elif lift[s]:
                     ends.append((s, "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s"))
-                elif max(abs(r1[s]), abs(r2[s])) > max_roll[s]:
+                elif roll[s]:
                     ends.append((s, "rolled_over", f"roll beyond {math.degrees(max_roll[s]):g} deg at t = {t:.2f} s"))
-                elif speed[s] < min_speed[s]:
+                else:
                     ends.append((s, "stopped", f"speed below {scns[s].end.min_speed_kmh:g} km/h at t = {t:.2f} s"))
             for s, st, msg in ends:
                 status[s], message[s] = st, msg
