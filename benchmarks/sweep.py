@@ -5,9 +5,9 @@
 The sweep is scenarios/sweeps/case4_tanks_fills.toml (T1..T5 x fill 0.3, 0.5, 0.7: 15 case-4 runs of
 2 s settling + 12 s, 14000 steps each), measured in this one process run:
 
-- serial_us_per_sim_step: the 15 runs one after another (wall time over all their steps, the liquid
-  table builds included, as a user's serial sweep pays them); serial_loop_us_per_sim_step: the stepping
-  loops alone;
+- serial_us_per_sim_step: the sweep through `tankmj sweep --engine serial` (wall time over all the
+  runs' steps, the liquid table builds included, as a user's serial sweep pays them);
+  serial_loop_us_per_sim_step: the stepping loops alone;
 - processes_us_per_sim_step: the same sweep through `tankmj sweep --engine processes` on all cores
   (wall time, process start-up and each worker's table builds included); processes_scaling =
   serial wall / processes wall (goal >= 1.7 on 2 cores);
@@ -58,15 +58,16 @@ def main():
     run(scenario_from_dict({**jobs[0]["data"], "duration_s": 0.2, "settle_s": 0.1, "fill": 0.42},
                            base_dir=jobs[0]["base_dir"]))
     _TABLES.clear()
-    # serial, tables built as they come
-    t0 = time.perf_counter()
+    # the stepping loops alone: the 15 runs in this process (tables built as they come)
     res = [run(s) for s in scns]
-    serial_wall = time.perf_counter() - t0
     steps = sum(r["timing"]["steps"] for r in res)
     loop = sum(r["timing"]["loop_s"] for r in res)
-    # processes
+    # the same sweep through the sweep command, serial and on a process pool (tables built by each)
     out = Path(tempfile.mkdtemp())
     workers = os.cpu_count() or 1
+    t0 = time.perf_counter()
+    run_sweep(SWEEP, out / "s", engine="serial", progress=False)
+    serial_wall = time.perf_counter() - t0
     t0 = time.perf_counter()
     run_sweep(SWEEP, out / "p", engine="processes", workers=workers, progress=False)
     proc_wall = time.perf_counter() - t0

@@ -79,14 +79,18 @@ class Recorder:
         self.step[k] = step
         self.qpos[k] = s.qpos
         self.qvel[k] = s.qvel
-        self.xpos[k] = s.xpos[:, lay.bodies]
-        self.xquat[k] = s.xquat[:, lay.bodies]
-        self.site_mat[k] = s.site_xmat[:, lay.sites_mat]
-        self.site_pos[k] = s.site_xpos[:, lay.sites_pos]
+        np.take(s.xpos, lay.bodies, axis=1, out=self.xpos[k])  # (no temporaries)
+        np.take(s.xquat, lay.bodies, axis=1, out=self.xquat[k])
+        np.take(s.site_xmat, lay.sites_mat, axis=1, out=self.site_mat[k])
+        np.take(s.site_xpos, lay.sites_pos, axis=1, out=self.site_pos[k])
         self.sens[k] = s.sensordata
         self.diag[k] = s.diag
         self.liq[k] = s.lstate[:, :9]
-        self.n[active] = k + 1
+        if len(active) == 1:
+            if active[0]:
+                self.n[0] = k + 1
+        else:
+            self.n[active] = k + 1
 
 
 def _rpy(q):
@@ -203,6 +207,7 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None):
         brake[s, :len(i["brake"])] = i["brake"]
     n_own = np.array([len(i["steer"]) for i in inputs])
     hold = np.array([sc.hold_speed for sc in scns])
+    hold_any = bool(hold.any())
     v_hold = np.array([sc.speed_m_s for sc in scns])
     e_int = np.zeros(nsim)
     wl = np.array([sc.end.wheel_lift_off for sc in scns])
@@ -238,32 +243,36 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None):
             rec.take(k, i, stepper, lay, active)
             k += 1
             t = (i + 1) * dt  # the time of the state after this step (what a record holds)
-            qv = stepper.qvel
-            speed = np.hypot(qv[:, 0], qv[:, 1])
-            if hold.any():  # PI drive torque on the tractor tandem, off while braking (100 Hz)
+            if hold_any or nsim > 1:
+                qv = stepper.qvel
+                speed = np.hypot(qv[:, 0], qv[:, 1])
+            if hold_any:  # PI drive torque on the tractor tandem, off while braking (100 Hz)
                 err = v_hold - speed
                 on = hold & (brake[:, i] <= 0.0)
                 e_int = np.where(on, e_int + err * every * dt, e_int)
                 tq = np.where(on, np.maximum(0.0, mass * lay.r0 * (err / HOLD_TAU_S + e_int / HOLD_TAU_S**2 / 4)), 0.0)
                 drive[:] = np.where(lay.drive_sides, tq[:, None] / lay.drive_sides.sum(), 0.0)
-            fz = stepper.diag[:, 0]
-            r1 = _rpy(stepper.qpos[:, 3:7])[0]
-            r2 = _rpy(stepper.xquat[:, lay.trailer])[0]
-            # end conditions, vectorised over the simulations (the first that holds names the status)
-            done_ = active & (i + 1 >= n_own)
-            lift = active & ~done_ & wl & np.any(fz <= 0.0, axis=1)
-            roll = active & ~done_ & ~lift & (np.maximum(np.abs(r1), np.abs(r2)) > max_roll)
-            slow = active & ~done_ & ~lift & ~roll & (speed < min_speed)
-            ends = []
-            for s in np.flatnonzero(done_ | lift | roll | slow):
-                if done_[s]:
-                    ends.append((s, "completed", ""))
-                elif lift[s]:
-                    ends.append((s, "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s"))
-                elif roll[s]:
-                    ends.append((s, "rolled_over", f"roll beyond {math.degrees(max_roll[s]):g} deg at t = {t:.2f} s"))
-                else:
-                    ends.append((s, "stopped", f"speed below {scns[s].end.min_speed_kmh:g} km/h at t = {t:.2f} s"))
+            if nsim == 1:
+                ends = _ends_one(stepper, lay, i, t, n_own, wl, max_roll, min_speed, scns) if active[0] else []
+            else:
+                fz = stepper.diag[:, 0]
+                r1 = _rpy(stepper.qpos[:, 3:7])[0]
+                r2 = _rpy(stepper.xquat[:, lay.trailer])[0]
+                # end conditions, vectorised over the simulations (the first that holds names the status)
+                done_ = active & (i + 1 >= n_own)
+                lift = active & ~done_ & wl & np.any(fz <= 0.0, axis=1)
+                roll = active & ~done_ & ~lift & (np.maximum(np.abs(r1), np.abs(r2)) > max_roll)
+                slow = active & ~done_ & ~lift & ~roll & (speed < min_speed)
+                ends = []
+                for s in np.flatnonzero(done_ | lift | roll | slow):
+                    if done_[s]:
+                        ends.append((s, "completed", ""))
+                    elif lift[s]:
+                        ends.append((s, "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s"))
+                    elif roll[s]:
+                        ends.append((s, "rolled_over", f"roll beyond {math.degrees(max_roll[s]):g} deg at t = {t:.2f} s"))
+                    else:
+                        ends.append((s, "stopped", f"speed below {scns[s].end.min_speed_kmh:g} km/h at t = {t:.2f} s"))
             for s, st, msg in ends:
                 status[s], message[s] = st, msg
                 if st == "wheel_lift_off":
@@ -277,6 +286,26 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None):
         if progress and i % 2000 == 0 and i:
             progress(f"  t = {(i + 1) * dt:5.1f} s")
     return rec, status, message, static_state, lift_state, time.perf_counter() - t_loop, n_settle + steps
+
+
+def _roll(w, x, y, z):
+    return math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+
+
+def _ends_one(stepper, lay, i, t, n_own, wl, max_roll, min_speed, scns):
+    """The end conditions of a single simulation in scalar arithmetic (numpy on (1, n) arrays costs more)."""
+    if i + 1 >= n_own[0]:
+        return [(0, "completed", "")]
+    if wl[0] and stepper.diag[0, 0].min() <= 0.0:
+        return [(0, "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s")]
+    q = stepper.qpos[0, 3:7].tolist()
+    q2 = stepper.xquat[0, lay.trailer].tolist()
+    if max(abs(_roll(*q)), abs(_roll(*q2))) > max_roll[0]:
+        return [(0, "rolled_over", f"roll beyond {math.degrees(max_roll[0]):g} deg at t = {t:.2f} s")]
+    v = stepper.qvel[0, :2].tolist()
+    if math.hypot(*v) < min_speed[0]:
+        return [(0, "stopped", f"speed below {scns[0].end.min_speed_kmh:g} km/h at t = {t:.2f} s")]
+    return []
 
 
 class SerialStepper:
