@@ -65,6 +65,7 @@ def main():
     # the same sweep through the sweep command, serial and on a process pool (tables built by each)
     out = Path(tempfile.mkdtemp())
     workers = os.cpu_count() or 1
+    _TABLES.clear()  # the serial sweep builds its tables, as the process pool's workers do
     t0 = time.perf_counter()
     run_sweep(SWEEP, out / "s", engine="serial", progress=False)
     serial_wall = time.perf_counter() - t0

@@ -428,7 +428,8 @@ def cmd_validate(a):
     res = validate(out=Path(a.out) if a.out else None, workers=a.workers, recalibrate=a.recalibrate,
                    progress=None if a.json else _stderr)
     if a.json:
-        print(json.dumps(res))
+        print(json.dumps({k: v for k, v in res.items() if k != "text"},
+                         default=lambda o: o.item() if hasattr(o, "item") else str(o)))
     else:
         print(res["text"])
     return 0
