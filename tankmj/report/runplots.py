@@ -426,7 +426,7 @@ def describe(scn: dict) -> str:
 
 def _title(run: Run) -> str:
     d = describe(run.scenario) or run.scenario.get("description")
-    return f"{run.name} ({d})" if d else run.name
+    return f"{run.name}\n{d}" if d else run.name  # the description on its own line: long ones fit the width
 
 
 def _fig_inputs(run: Run, path: Path, files: list[str]) -> None:
