@@ -631,7 +631,13 @@ def _batch(jobs, on_result, workers):
 def _mp_context():
     import multiprocessing as mp
 
-    return mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        # the fork server imports the simulation once (mujoco, numba and the compiled kernels, ~2 s);
+        # each worker forks from it instead of importing them again
+        ctx.set_forkserver_preload(["tankmj.sim.run"])
+        return ctx
+    return mp.get_context("spawn")
 
 
 def _processes(jobs, on_result, workers):
