@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import time
 
-import mujoco
 import numpy as np
 from scipy.signal import lfilter
 
@@ -243,36 +242,14 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None):
             rec.take(k, i, stepper, lay, active)
             k += 1
             t = (i + 1) * dt  # the time of the state after this step (what a record holds)
-            if hold_any or nsim > 1:
-                qv = stepper.qvel
-                speed = np.hypot(qv[:, 0], qv[:, 1])
             if hold_any:  # PI drive torque on the tractor tandem, off while braking (100 Hz)
-                err = v_hold - speed
+                err = v_hold - np.hypot(stepper.qvel[:, 0], stepper.qvel[:, 1])
                 on = hold & (brake[:, i] <= 0.0)
                 e_int = np.where(on, e_int + err * every * dt, e_int)
                 tq = np.where(on, np.maximum(0.0, mass * lay.r0 * (err / HOLD_TAU_S + e_int / HOLD_TAU_S**2 / 4)), 0.0)
                 drive[:] = np.where(lay.drive_sides, tq[:, None] / lay.drive_sides.sum(), 0.0)
-            if nsim == 1:
-                ends = _ends_one(stepper, lay, i, t, n_own, wl, max_roll, min_speed, scns) if active[0] else []
-            else:
-                fz = stepper.diag[:, 0]
-                r1 = _rpy(stepper.qpos[:, 3:7])[0]
-                r2 = _rpy(stepper.xquat[:, lay.trailer])[0]
-                # end conditions, vectorised over the simulations (the first that holds names the status)
-                done_ = active & (i + 1 >= n_own)
-                lift = active & ~done_ & wl & np.any(fz <= 0.0, axis=1)
-                roll = active & ~done_ & ~lift & (np.maximum(np.abs(r1), np.abs(r2)) > max_roll)
-                slow = active & ~done_ & ~lift & ~roll & (speed < min_speed)
-                ends = []
-                for s in np.flatnonzero(done_ | lift | roll | slow):
-                    if done_[s]:
-                        ends.append((s, "completed", ""))
-                    elif lift[s]:
-                        ends.append((s, "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s"))
-                    elif roll[s]:
-                        ends.append((s, "rolled_over", f"roll beyond {math.degrees(max_roll[s]):g} deg at t = {t:.2f} s"))
-                    else:
-                        ends.append((s, "stopped", f"speed below {scns[s].end.min_speed_kmh:g} km/h at t = {t:.2f} s"))
+            ends = [(s, *e) for s in np.flatnonzero(active)
+                    if (e := _end_of(stepper, s, lay, i, t, n_own, wl, max_roll, min_speed, scns)) is not None]
             for s, st, msg in ends:
                 status[s], message[s] = st, msg
                 if st == "wheel_lift_off":
@@ -292,20 +269,20 @@ def _roll(w, x, y, z):
     return math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
 
 
-def _ends_one(stepper, lay, i, t, n_own, wl, max_roll, min_speed, scns):
-    """The end conditions of a single simulation in scalar arithmetic (numpy on (1, n) arrays costs more)."""
-    if i + 1 >= n_own[0]:
-        return [(0, "completed", "")]
-    if wl[0] and stepper.diag[0, 0].min() <= 0.0:
-        return [(0, "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s")]
-    q = stepper.qpos[0, 3:7].tolist()
-    q2 = stepper.xquat[0, lay.trailer].tolist()
-    if max(abs(_roll(*q)), abs(_roll(*q2))) > max_roll[0]:
-        return [(0, "rolled_over", f"roll beyond {math.degrees(max_roll[0]):g} deg at t = {t:.2f} s")]
-    v = stepper.qvel[0, :2].tolist()
-    if math.hypot(*v) < min_speed[0]:
-        return [(0, "stopped", f"speed below {scns[0].end.min_speed_kmh:g} km/h at t = {t:.2f} s")]
-    return []
+def _end_of(stepper, s, lay, i, t, n_own, wl, max_roll, min_speed, scns):
+    """(status, message) when simulation ``s`` ends after step ``i``, else None; the first condition
+    that holds names the status. Scalar arithmetic: numpy on a handful of numbers costs more."""
+    if i + 1 >= n_own[s]:
+        return "completed", ""
+    if wl[s] and stepper.diag[s, 0].min() <= 0.0:
+        return "wheel_lift_off", f"a wheel lifted off at t = {t:.2f} s"
+    q = stepper.qpos[s, 3:7].tolist()
+    q2 = stepper.xquat[s, lay.trailer].tolist()
+    if max(abs(_roll(*q)), abs(_roll(*q2))) > max_roll[s]:
+        return "rolled_over", f"roll beyond {math.degrees(max_roll[s]):g} deg at t = {t:.2f} s"
+    if math.hypot(*stepper.qvel[s, :2].tolist()) < min_speed[s]:
+        return "stopped", f"speed below {scns[s].end.min_speed_kmh:g} km/h at t = {t:.2f} s"
+    return None
 
 
 class SerialStepper:
@@ -323,19 +300,17 @@ class SerialStepper:
         self.site_xpos, self.site_xmat = d.site_xpos[None], d.site_xmat[None]
         self.subtree_com = d.subtree_com[None]
         self.sensordata = d.sensordata[None]
-        self.diag = veh._diag[None] if veh.compiled else None
-        self.lstate = veh._lstate[None] if hasattr(veh, "_lstate") else veh.liquid_state[None]
+        if not veh.compiled:
+            raise ValueError("the run loop needs the compiled vehicle")
+        self.diag = veh._diag[None]
+        self.lstate = veh.liquid_state[None]
         self.fp = veh._fp[None]
         self.brake = veh.brake_torque[None]
         self.drive = veh.drive_torque[None]
         self.vehicle_mass = float(m.body_subtreemass[1])
         self.failed = np.zeros(1, dtype=bool)
         self._ok = True
-        if not veh.compiled:
-            raise ValueError("the run loop needs the compiled vehicle")
-        self._kernel, self._args = veh._coupled, veh._args
-        self._m, self._d = m, d
-        self._step1, self._step2 = mujoco.mj_step1, mujoco.mj_step2
+        self._advance = veh.advance
 
     def input_setter(self, steer, brake):
         """set(i): the step's steer angle and brake pressure into the packed parameters (Python floats: the
@@ -354,12 +329,10 @@ class SerialStepper:
         """One step; False when the simulation has ended (diverged or deactivated)."""
         if not self._ok:
             return False
-        if not self._kernel(*self._args):
+        if not self._advance():
             self._ok = False
             self.failed[0] = True
             return False
-        self._step2(self._m, self._d)
-        self._step1(self._m, self._d)
         return True
 
     def time(self, s):

@@ -347,10 +347,11 @@ def _liquid(ip, fp, sensordata, body_ipos, body_inertia, body_iquat, tP, tQ, tiP
 
 
 @njit(cache=True)
-def coupled(coef, ip, wi, fp, brake, drive, slip, site_xpos, site_xmat, cvel, subtree_com, qpos, qvel, sensordata,
-            xfrc, qfrc, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, diag, liq):
-    """All forces of one step, written into ``xfrc`` (xfrc_applied) and ``qfrc`` (qfrc_applied), and the
-    liquid body's inertial frame; returns False (writing nothing) when the state is not finite."""
+def _sim_forces(coef, ip, wi, fp, brake, drive, slip, site_xpos, site_xmat, cvel, subtree_com, qpos, qvel, sensordata,
+                xfrc, qfrc, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, use_liquid, diag, liq):
+    """All forces of one simulation's step, written into ``xfrc`` (xfrc_applied) and ``qfrc``
+    (qfrc_applied), and the liquid body's inertial frame; returns False (writing nothing) when the state
+    is not finite."""
     for k in range(qpos.shape[0]):
         if not math.isfinite(qpos[k]):
             return False
@@ -359,38 +360,35 @@ def coupled(coef, ip, wi, fp, brake, drive, slip, site_xpos, site_xmat, cvel, su
     _wheels(coef, wi, fp, ip[IP_RELAX] != 0, brake, drive, slip, site_xpos, site_xmat, cvel, subtree_com[1], qvel,
             xfrc, qfrc, diag)
     _suspension_steer_packed(ip, fp, qpos, qvel, qfrc)
-    if ip[IP_USE_LIQUID] != 0:
+    if use_liquid:
         _liquid(ip, fp, sensordata, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, liq)
     return True
+
+
+@njit(cache=True)
+def coupled(coef, ip, wi, fp, brake, drive, slip, site_xpos, site_xmat, cvel, subtree_com, qpos, qvel, sensordata,
+            xfrc, qfrc, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC, diag, liq):
+    """:func:`_sim_forces` of a single run, on its MjData/MjModel arrays."""
+    return _sim_forces(coef, ip, wi, fp, brake, drive, slip, site_xpos, site_xmat, cvel, subtree_com, qpos, qvel,
+                       sensordata, xfrc, qfrc, body_ipos, body_inertia, body_iquat, tP, tQ, tiP, tiQ, tC,
+                       ip[IP_USE_LIQUID] != 0, diag, liq)
 
 
 @njit(cache=True, parallel=True)
 def coupled_batch(coef, ip, wi, FP, BRAKE, DRIVE, SLIP, SITE_XPOS, SITE_XMAT, CVEL, SUBTREE_COM, QPOS, QVEL, SENS,
                   XFRC, QFRC, BIPOS, BINERTIA, BIQUAT, TP, TQ, TIP, TIQ, TC, NP, NQ, USE_LIQ, DIAG, LIQ, ACTIVE, FAILED):
-    """:func:`coupled` for every active simulation of a batch: the arrays carry a leading simulation axis
+    """:func:`_sim_forces` for every active simulation of a batch: the arrays carry a leading simulation axis
     (the tables padded to the largest grid, ``NP``/``NQ`` their true sizes). A simulation whose state is
     not finite is marked in ``FAILED`` and skipped; returns False when any failed."""
-    relax = ip[IP_RELAX] != 0
     for s in prange(QPOS.shape[0]):  # the simulations are independent: in parallel over the cores
         if ACTIVE[s] == 0:
             continue
-        finite = True
-        for k in range(QPOS.shape[1]):
-            if not math.isfinite(QPOS[s, k]):
-                finite = False
-                break
-        if not finite:
+        p, q = NP[s], NQ[s]
+        if not _sim_forces(coef, ip, wi, FP[s], BRAKE[s], DRIVE[s], SLIP[s], SITE_XPOS[s], SITE_XMAT[s], CVEL[s],
+                           SUBTREE_COM[s], QPOS[s], QVEL[s], SENS[s], XFRC[s], QFRC[s], BIPOS[s], BINERTIA[s],
+                           BIQUAT[s], TP[s, :p], TQ[s, :q], TIP[s, :p - 1], TIQ[s, :q - 1], TC[s], USE_LIQ[s] != 0,
+                           DIAG[s], LIQ[s]):
             FAILED[s] = 1
-            continue
-        XFRC[s, :, :] = 0.0
-        QFRC[s, :] = 0.0
-        _wheels(coef, wi, FP[s], relax, BRAKE[s], DRIVE[s], SLIP[s], SITE_XPOS[s], SITE_XMAT[s], CVEL[s],
-                SUBTREE_COM[s, 1], QVEL[s], XFRC[s], QFRC[s], DIAG[s])
-        _suspension_steer_packed(ip, FP[s], QPOS[s], QVEL[s], QFRC[s])
-        if USE_LIQ[s] != 0:
-            p, q = NP[s], NQ[s]
-            _liquid(ip, FP[s], SENS[s], BIPOS[s], BINERTIA[s], BIQUAT[s], TP[s, :p], TQ[s, :q], TIP[s, :p - 1],
-                    TIQ[s, :q - 1], TC[s], LIQ[s])
     for s in range(FAILED.shape[0]):
         if FAILED[s] != 0 and ACTIVE[s] != 0:
             return False

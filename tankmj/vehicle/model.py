@@ -271,14 +271,20 @@ class Vehicle:
                 self.liquid_state = v
                 self._write_inertia(v[:3], v[3:9])
 
-    def step(self):
+    def advance(self) -> bool:
         """One step: the forces from the current kinematics, mj_step2 integrates, mj_step1 makes the
         position- and velocity-dependent fields current at the new state (what a persistent
         ``mujoco.batch.Batch.step(stage=mjSTAGE_VEL)`` does; the accelerometer the liquid reads is the
-        previous step's, computed in its mj_step2). ``reset`` leaves everything current."""
-        m, d = self.model, self.data
+        previous step's, computed in its mj_step2). ``reset`` leaves everything current. False, without
+        stepping, when the state is no longer finite."""
         if not self.apply_forces():
-            raise TankmjError("simulation", f"diverged at t = {d.time:.3f} s")
-        mujoco.mj_step2(m, d)
-        mujoco.mj_step1(m, d)
+            return False
+        mujoco.mj_step2(self.model, self.data)
+        mujoco.mj_step1(self.model, self.data)
+        return True
+
+    def step(self):
+        """:meth:`advance`, raising when the simulation has diverged."""
+        if not self.advance():
+            raise TankmjError("simulation", f"diverged at t = {self.data.time:.3f} s")
 
