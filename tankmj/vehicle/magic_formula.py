@@ -7,8 +7,10 @@ Turn slip, the speed dependence of friction, MF 6.x pressure terms and the overt
 moments are not modelled. ``tests/reference_tire.py`` holds a plain numpy transcription that the tests
 compare with this one to round-off.
 
-Coefficients travel as one float64 array per tyre file, indexed by :class:`C` (``coef_vector``); the
-unloaded radius may be replaced per axle (see :func:`coef_vector`).
+Coefficients travel as one float64 array per tyre file, indexed by :class:`C` (``coef_vector``; the
+unloaded radius may be replaced per axle); the force kernel holds them coefficient-major, one column per
+tyre (``c[C.PCX1, t]``), so that a loop over the tyres reads each coefficient contiguously and compiles to
+SIMD code (:mod:`tankmj.vehicle.vmath`: the transcendental functions written so that it can).
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from enum import IntEnum
 
 import numpy as np
 from numba import njit
+
+from . import vmath as vm
 
 
 class C(IntEnum):
@@ -155,125 +159,138 @@ def coef_vector(tire, unloaded_radius_m: float | None = None) -> np.ndarray:
     return c
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def _safe(x):
     return x + math.copysign(_EPS, x)
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def _mf_sin(B, C, D, E, x):
     bx = B * x
-    return D * math.sin(C * math.atan(bx - E * (bx - math.atan(bx))))
+    return D * vm.sin(C * vm.atan(bx - E * (bx - vm.atan(bx))))
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def _mf_cos(B, C, E, x):
     bx = B * x
-    return math.cos(C * math.atan(bx - E * (bx - math.atan(bx))))
+    return vm.cos(C * vm.atan(bx - E * (bx - vm.atan(bx))))
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def _cosatan(x):
     """cos(atan(x)), exactly, without the two transcendental calls."""
     return 1.0 / math.sqrt(1.0 + x * x)
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def _sin2atan(x):
     """sin(2 atan(x)) = 2 x / (1 + x^2), exactly."""
     return 2.0 * x / (1.0 + x * x)
 
 
-@njit(cache=True)
+@njit(inline="always", error_model="numpy")
 def _sign(x):
     return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
 
 
-@njit(cache=True)
-def tire_forces(c, kappa, alpha, fz, gamma):
-    """(Fx, Fy, Mz) of one tyre: PAC2002 with combined slip, as :func:`tankmj.vehicle.tire.forces`."""
-    fz = max(fz, 0.0)
-    fz0p = c[C.FNOMIN] * c[C.LFZO]
+@njit(inline="always", error_model="numpy")
+def tyre(c, t, kappa, alpha, fz, gamma):
+    """(Fx, Fy, Mz) of the tyre of coefficient column ``t`` of ``c`` (N_COEF, n): PAC2002 with combined
+    slip, as :func:`tankmj.vehicle.tire.forces`. Inlined into its callers' loops over the tyres, which
+    the compiler vectorises (:mod:`tankmj.vehicle.vmath`)."""
+    fz = vm.vmax(fz, 0.0)
+    fz0p = c[C.FNOMIN, t] * c[C.LFZO, t]
     dfz = (fz - fz0p) / fz0p
     # pure longitudinal
-    gx = gamma * c[C.LGAX]
-    shx = (c[C.PHX1] + c[C.PHX2] * dfz) * c[C.LHX]
-    svx = fz * (c[C.PVX1] + c[C.PVX2] * dfz) * c[C.LVX] * c[C.LMUX]
+    gx = gamma * c[C.LGAX, t]
+    shx = (c[C.PHX1, t] + c[C.PHX2, t] * dfz) * c[C.LHX, t]
+    svx = fz * (c[C.PVX1, t] + c[C.PVX2, t] * dfz) * c[C.LVX, t] * c[C.LMUX, t]
     kx = kappa + shx
-    cx = c[C.PCX1] * c[C.LCX]
-    mux = (c[C.PDX1] + c[C.PDX2] * dfz) * (1.0 - c[C.PDX3] * gx * gx) * c[C.LMUX]
+    cx = c[C.PCX1, t] * c[C.LCX, t]
+    mux = (c[C.PDX1, t] + c[C.PDX2, t] * dfz) * (1.0 - c[C.PDX3, t] * gx * gx) * c[C.LMUX, t]
     dx = mux * fz
-    ex = min((c[C.PEX1] + c[C.PEX2] * dfz + c[C.PEX3] * dfz * dfz) * (1.0 - c[C.PEX4] * _sign(kx)) * c[C.LEX], 1.0)
-    kxk = fz * (c[C.PKX1] + c[C.PKX2] * dfz) * math.exp(c[C.PKX3] * dfz) * c[C.LKX]
+    ex = vm.vmin((c[C.PEX1, t] + c[C.PEX2, t] * dfz + c[C.PEX3, t] * dfz * dfz) * (1.0 - c[C.PEX4, t] * _sign(kx)) * c[C.LEX, t], 1.0)
+    kxk = fz * (c[C.PKX1, t] + c[C.PKX2, t] * dfz) * vm.exp(c[C.PKX3, t] * dfz) * c[C.LKX, t]
     bx = kxk / _safe(cx * dx)
     fx0 = _mf_sin(bx, cx, dx, ex, kx) + svx
     # pure lateral
-    gy = gamma * c[C.LGAY]
-    shy = (c[C.PHY1] + c[C.PHY2] * dfz) * c[C.LHY] + c[C.PHY3] * gy
-    svy = fz * ((c[C.PVY1] + c[C.PVY2] * dfz) * c[C.LVY] + (c[C.PVY3] + c[C.PVY4] * dfz) * gy) * c[C.LMUY]
+    gy = gamma * c[C.LGAY, t]
+    shy = (c[C.PHY1, t] + c[C.PHY2, t] * dfz) * c[C.LHY, t] + c[C.PHY3, t] * gy
+    svy = fz * ((c[C.PVY1, t] + c[C.PVY2, t] * dfz) * c[C.LVY, t] + (c[C.PVY3, t] + c[C.PVY4, t] * dfz) * gy) * c[C.LMUY, t]
     ay = alpha + shy
-    cy = c[C.PCY1] * c[C.LCY]
-    muy = (c[C.PDY1] + c[C.PDY2] * dfz) * (1.0 - c[C.PDY3] * gy * gy) * c[C.LMUY]
+    cy = c[C.PCY1, t] * c[C.LCY, t]
+    muy = (c[C.PDY1, t] + c[C.PDY2, t] * dfz) * (1.0 - c[C.PDY3, t] * gy * gy) * c[C.LMUY, t]
     dy = muy * fz
-    ey = min((c[C.PEY1] + c[C.PEY2] * dfz) * (1.0 - (c[C.PEY3] + c[C.PEY4] * gy) * _sign(ay)) * c[C.LEY], 1.0)
-    kya = c[C.PKY1] * fz0p * _sin2atan(fz / (c[C.PKY2] * fz0p)) * (1.0 - c[C.PKY3] * abs(gy)) * c[C.LKY]
+    ey = vm.vmin((c[C.PEY1, t] + c[C.PEY2, t] * dfz) * (1.0 - (c[C.PEY3, t] + c[C.PEY4, t] * gy) * _sign(ay)) * c[C.LEY, t], 1.0)
+    kya = c[C.PKY1, t] * fz0p * _sin2atan(fz / (c[C.PKY2, t] * fz0p)) * (1.0 - c[C.PKY3, t] * abs(gy)) * c[C.LKY, t]
     by = kya / _safe(cy * dy)
     fy0 = _mf_sin(by, cy, dy, ey, ay) + svy
     # combined slip
-    bxa = c[C.RBX1] * _cosatan(c[C.RBX2] * kappa) * c[C.LXAL]
-    cxa = c[C.RCX1]
-    exa = min(c[C.REX1] + c[C.REX2] * dfz, 1.0)
-    shxa = c[C.RHX1]
+    bxa = c[C.RBX1, t] * _cosatan(c[C.RBX2, t] * kappa) * c[C.LXAL, t]
+    cxa = c[C.RCX1, t]
+    exa = vm.vmin(c[C.REX1, t] + c[C.REX2, t] * dfz, 1.0)
+    shxa = c[C.RHX1, t]
     fx = _mf_cos(bxa, cxa, exa, alpha + shxa) / _mf_cos(bxa, cxa, exa, shxa) * fx0
-    byk = c[C.RBY1] * _cosatan(c[C.RBY2] * (alpha - c[C.RBY3])) * c[C.LYKA]
-    cyk = c[C.RCY1]
-    eyk = min(c[C.REY1] + c[C.REY2] * dfz, 1.0)
-    shyk = c[C.RHY1] + c[C.RHY2] * dfz
+    byk = c[C.RBY1, t] * _cosatan(c[C.RBY2, t] * (alpha - c[C.RBY3, t])) * c[C.LYKA, t]
+    cyk = c[C.RCY1, t]
+    eyk = vm.vmin(c[C.REY1, t] + c[C.REY2, t] * dfz, 1.0)
+    shyk = c[C.RHY1, t] + c[C.RHY2, t] * dfz
     g = _mf_cos(byk, cyk, eyk, kappa + shyk) / _mf_cos(byk, cyk, eyk, shyk)
-    dvyk = muy * fz * (c[C.RVY1] + c[C.RVY2] * dfz + c[C.RVY3] * gamma) * _cosatan(c[C.RVY4] * alpha)
-    svyk = dvyk * math.sin(c[C.RVY5] * math.atan(c[C.RVY6] * kappa)) * c[C.LVYKA]
+    dvyk = muy * fz * (c[C.RVY1, t] + c[C.RVY2, t] * dfz + c[C.RVY3, t] * gamma) * _cosatan(c[C.RVY4, t] * alpha)
+    svyk = dvyk * vm.sin(c[C.RVY5, t] * vm.atan(c[C.RVY6, t] * kappa)) * c[C.LVYKA, t]
     fy = g * fy0 + svyk
     # aligning moment
-    r0 = c[C.UNLOADED_RADIUS]
-    gz = gamma * c[C.LGAZ]
+    r0 = c[C.UNLOADED_RADIUS, t]
+    gz = gamma * c[C.LGAZ, t]
     kya_s = _safe(kya)
-    sht = c[C.QHZ1] + c[C.QHZ2] * dfz + (c[C.QHZ3] + c[C.QHZ4] * dfz) * gz
+    sht = c[C.QHZ1, t] + c[C.QHZ2, t] * dfz + (c[C.QHZ3, t] + c[C.QHZ4, t] * dfz) * gz
     at = alpha + sht
     ar = alpha + shy + svy / kya_s
-    lky_muy = c[C.LKY] / c[C.LMUY]
-    bt = (c[C.QBZ1] + c[C.QBZ2] * dfz + c[C.QBZ3] * dfz * dfz) * (1.0 + c[C.QBZ4] * gz + c[C.QBZ5] * abs(gz)) * lky_muy
-    ct = c[C.QCZ1]
-    dt = fz * (c[C.QDZ1] + c[C.QDZ2] * dfz) * (1.0 + c[C.QDZ3] * gz + c[C.QDZ4] * gz * gz) * (r0 / fz0p) * c[C.LTR]
-    et = (c[C.QEZ1] + c[C.QEZ2] * dfz + c[C.QEZ3] * dfz * dfz) * (1.0 + (c[C.QEZ4] + c[C.QEZ5] * gz) * (2.0 / math.pi) * math.atan(bt * ct * at))
-    et = min(et, 1.0)
-    br = c[C.QBZ9] * lky_muy + c[C.QBZ10] * by * cy
-    dr = fz * ((c[C.QDZ6] + c[C.QDZ7] * dfz) * c[C.LRES] + (c[C.QDZ8] + c[C.QDZ9] * dfz) * gz) * r0 * c[C.LMUY]
-    k2 = (kxk / kya_s * kappa) ** 2
-    at_eq = math.copysign(math.atan(math.sqrt(math.tan(at) ** 2 + k2)), at)
-    ar_eq = math.copysign(math.atan(math.sqrt(math.tan(ar) ** 2 + k2)), ar)
-    cos_a = math.cos(alpha)
-    t = _mf_cos(bt, ct, et, at_eq) * dt * cos_a
+    lky_muy = c[C.LKY, t] / c[C.LMUY, t]
+    bt = (c[C.QBZ1, t] + c[C.QBZ2, t] * dfz + c[C.QBZ3, t] * dfz * dfz) * (1.0 + c[C.QBZ4, t] * gz + c[C.QBZ5, t] * abs(gz)) * lky_muy
+    ct = c[C.QCZ1, t]
+    dt = fz * (c[C.QDZ1, t] + c[C.QDZ2, t] * dfz) * (1.0 + c[C.QDZ3, t] * gz + c[C.QDZ4, t] * gz * gz) * (r0 / fz0p) * c[C.LTR, t]
+    et = (c[C.QEZ1, t] + c[C.QEZ2, t] * dfz + c[C.QEZ3, t] * dfz * dfz) * (1.0 + (c[C.QEZ4, t] + c[C.QEZ5, t] * gz) * (2.0 / math.pi) * vm.atan(bt * ct * at))
+    et = vm.vmin(et, 1.0)
+    br = c[C.QBZ9, t] * lky_muy + c[C.QBZ10, t] * by * cy
+    dr = fz * ((c[C.QDZ6, t] + c[C.QDZ7, t] * dfz) * c[C.LRES, t] + (c[C.QDZ8, t] + c[C.QDZ9, t] * dfz) * gz) * r0 * c[C.LMUY, t]
+    k2 = kxk / kya_s * kappa
+    k2 = k2 * k2
+    tat, tar = vm.tan(at), vm.tan(ar)
+    at_eq = math.copysign(vm.atan(math.sqrt(tat * tat + k2)), at)
+    ar_eq = math.copysign(vm.atan(math.sqrt(tar * tar + k2)), ar)
+    cos_a = vm.cos(alpha)
+    trail = _mf_cos(bt, ct, et, at_eq) * dt * cos_a
     mzr = dr * _cosatan(br * ar_eq) * cos_a
-    s = r0 * (c[C.SSZ1] + c[C.SSZ2] * (fy / fz0p) + (c[C.SSZ3] + c[C.SSZ4] * dfz) * gamma) * c[C.LS]
-    mz = -t * (fy - svyk) + mzr + s * fx
+    s = r0 * (c[C.SSZ1, t] + c[C.SSZ2, t] * (fy / fz0p) + (c[C.SSZ3, t] + c[C.SSZ4, t] * dfz) * gamma) * c[C.LS, t]
+    mz = -trail * (fy - svyk) + mzr + s * fx
     return fx, fy, mz
 
 
-@njit(cache=True)
-def tire_forces_array(c, kappa, alpha, fz, gamma):
+@njit(cache=True, error_model="numpy")
+def forces_into(c, kappa, alpha, fz, gamma, out):
+    """(Fx, Fy, Mz) of tyre column t of ``c`` at kappa[t], alpha[t], fz[t], gamma[t] into out[:, t] (3, n)."""
+    for t in range(kappa.shape[0]):
+        out[0, t], out[1, t], out[2, t] = tyre(c, t, kappa[t], alpha[t], fz[t], gamma[t])
+
+
+def tire_forces_array(c, kappa, alpha, fz, gamma=0.0) -> np.ndarray:
+    """(n, 3): (Fx, Fy, Mz) of one tyre (coefficient vector ``c``, :func:`coef_vector`) at n points."""
+    kappa = np.ascontiguousarray(kappa, dtype=float)
     n = kappa.shape[0]
-    out = np.empty((n, 3))
-    for i in range(n):
-        out[i, 0], out[i, 1], out[i, 2] = tire_forces(c, kappa[i], alpha[i], fz[i], gamma)
-    return out
+    out = np.empty((3, n))
+    forces_into(np.repeat(np.asarray(c, float)[:, None], n, axis=1), kappa, np.ascontiguousarray(alpha, dtype=float),
+                np.ascontiguousarray(fz, dtype=float), np.broadcast_to(np.asarray(gamma, float), (n,)).copy(), out)
+    return out.T
 
 
-@njit(cache=True)
-def relaxation_lengths(c, fz):
-    """(sigma_kappa, sigma_alpha) in m: the PAC2002 relaxation lengths at load ``fz`` (camber 0)."""
-    r0, fz0 = c[C.UNLOADED_RADIUS], c[C.FNOMIN]
-    fz0p = fz0 * c[C.LFZO]
+@njit(inline="always", error_model="numpy")
+def relaxation_lengths(c, t, fz):
+    """(sigma_kappa, sigma_alpha) in m of tyre column ``t`` of ``c``: the PAC2002 relaxation lengths at load
+    ``fz`` (camber 0)."""
+    r0, fz0 = c[C.UNLOADED_RADIUS, t], c[C.FNOMIN, t]
+    fz0p = fz0 * c[C.LFZO, t]
     dfz = (fz - fz0p) / fz0p
-    sk = fz * (c[C.PTX1] + c[C.PTX2] * dfz) * math.exp(-c[C.PTX3] * dfz) * (r0 / fz0) * c[C.LSGKP]
-    sa = c[C.PTY1] * _sin2atan(fz / (c[C.PTY2] * fz0p)) * r0 * c[C.LFZO] * c[C.LSGAL]
+    sk = fz * (c[C.PTX1, t] + c[C.PTX2, t] * dfz) * vm.exp(-c[C.PTX3, t] * dfz) * (r0 / fz0) * c[C.LSGKP, t]
+    sa = c[C.PTY1, t] * _sin2atan(fz / (c[C.PTY2, t] * fz0p)) * r0 * c[C.LFZO, t] * c[C.LSGAL, t]
     return sk, sa

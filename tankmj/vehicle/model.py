@@ -153,8 +153,9 @@ class Vehicle:
         self.r0 = coef[:, C.UNLOADED_RADIUS].copy()  # per axle, m
         self.fz_max = np.array([(t.fz_range or (0.0, math.inf))[1] for t in self.tires])  # N per tyre, the files FZMAX
         fw, sr = self.p["fifth_wheel"], self.p["steering"]
-        prm = np.zeros(1, P.params_dtype(n_a, n_w))
-        for f, v in (("coef", coef), ("k1", [a.K1_N_per_m for a in axles]), ("k2", [a.K2_N_per_m5 for a in axles]),
+        prm = np.zeros(1, P.params_dtype(n_a, n_w, n_tyres=n_t))
+        tyre_axle = np.repeat(self.wheel_axle, count)
+        for f, v in (("coef", coef[tyre_axle].T), ("k1", [a.K1_N_per_m for a in axles]), ("k2", [a.K2_N_per_m5 for a in axles]),
                      ("damping", [a.D_Ns_per_m for a in axles]), ("half_spacing", [a.spring_spacing_m / 2 for a in axles]),
                      ("aux_roll", [a.auxiliary_roll_stiffness_Nm_per_rad for a in axles]),
                      ("brake_gain", np.repeat([a.brake_gain_Nm_per_Pa for a in axles], 2)),

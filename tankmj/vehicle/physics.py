@@ -37,11 +37,15 @@ import numpy as np
 from numba import njit
 
 from ..liquid.lookup import lookup_into as table_lookup
-from .magic_formula import N_COEF, C, relaxation_lengths, tire_forces
+from . import vmath as vm
+from .magic_formula import N_COEF, C, relaxation_lengths, tyre
 
 # rows of the per-wheel diagnostics (State.diag, shape (nsim, N_DIAG, n_wheels))
 D_FZ, D_FX, D_FY, D_KAPPA, D_ALPHA, D_MZ = range(6)
 N_DIAG = 6
+# rows of State.tw (nsim, N_TW, n_tyres): per tyre, the kernel's values between its passes (_wheels)
+TW_FZ, TW_VX, TW_VY, TW_DEN, TW_KAPPA, TW_ALPHA, TW_PX, TW_PY, TW_FX, TW_FY, TW_MZ = range(11)
+N_TW = 11
 # columns of State.slosh (nsim, n_modes, SL_N): per mode record (pairs x, y per compartment)
 SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E = range(6)
 SL_N = 6
@@ -76,8 +80,10 @@ def index_dtype(n_axles: int, n_wheels: int, n_tyres: int, n_steer: int) -> np.d
                    ("relax", i, 0)])
 
 
-def params_dtype(n_axles: int, n_wheels: int, n_modes: int = 2) -> np.dtype:
-    """Per-simulation parameters (SI): coef (a, N_COEF) tyre coefficients per axle; k1 (N/m), k2 (N/m^5),
+def params_dtype(n_axles: int, n_wheels: int, n_modes: int = 2, n_tyres: int | None = None) -> np.dtype:
+    """Per-simulation parameters (SI): coef (N_COEF, t) the tyre coefficients, one column per tyre
+    (coefficient-major: the vectorised loops over the tyres read each row contiguously; ``n_tyres``
+    defaults to one tyre per wheel side); k1 (N/m), k2 (N/m^5),
     damping (N s/m), preload (N: the static load a spring carries at e = 0), half_spacing (m), aux_roll
     (N m/rad) per axle and spring; brake_gain (w, N m/Pa of chamber pressure above push-out); steer_kp,
     steer_kd, steer_ki (servo), steer_compliance (rad per N m of aligning moment); fw_k (N m/rad), fw_lash
@@ -96,7 +102,8 @@ def params_dtype(n_axles: int, n_wheels: int, n_modes: int = 2) -> np.dtype:
     whole liquid's; sl_w (i) the mode's weight in the effective slope of the combined table (phi for one
     compartment). A padded record (sl_T = 0, all else 0) does nothing."""
     f = np.float64
-    return _dtype([("coef", f, (n_axles, N_COEF)), ("k1", f, n_axles), ("k2", f, n_axles), ("damping", f, n_axles),
+    n_t = n_wheels if n_tyres is None else int(n_tyres)
+    return _dtype([("coef", f, (N_COEF, n_t)), ("k1", f, n_axles), ("k2", f, n_axles), ("damping", f, n_axles),
                    ("preload", f, n_axles), ("half_spacing", f, n_axles), ("aux_roll", f, n_axles),
                    ("brake_gain", f, n_wheels), ("steer_kp", f, 0), ("steer_kd", f, 0), ("steer_ki", f, 0),
                    ("steer_compliance", f, 0), ("fw_k", f, 0), ("fw_lash", f, 0), ("fw_limit", f, 0),
@@ -121,10 +128,12 @@ def state_dtype(n_wheels: int, n_tyres: int, n_steer: int, n_modes: int = 2) -> 
     inertia); slosh (n_modes, SL_N) per mode record (params_dtype): the modal slope s, its rate, the
     kineto-static slope s_ks it oscillates about, its acceleration, the offset of the whole liquid's cg it
     makes frac phi J (s - s_ks) (m), and its amplitude weighted by its compartment's share of the liquid
-    frac (s - s_ks) (SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E); active, failed (0/1)."""
+    frac (s - s_ks) (SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E); tw (N_TW, t) the tyres' values between the
+    kernel's passes (TW_*: scratch, rewritten every step); active, failed (0/1)."""
     f = np.float64
     return _dtype([("slip", f, (2, n_tyres)), ("steer_int", f, n_steer), ("diag", f, (N_DIAG, n_wheels)),
-                   ("liq", f, 9), ("slosh", f, (n_modes, SL_N)), ("active", np.int8, 0), ("failed", np.int8, 0)])
+                   ("liq", f, 9), ("slosh", f, (n_modes, SL_N)), ("tw", f, (N_TW, n_tyres)), ("active", np.int8, 0),
+                   ("failed", np.int8, 0)])
 
 
 
@@ -158,20 +167,19 @@ class Tables(NamedTuple):
     use: np.ndarray  # (n,) int8
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _wheels(s, ix, p, u, x, mj):
+    """The tyres and brakes in three passes: the contact geometry and slips per wheel (scalar), the slip
+    relaxation and the Magic Formula per tyre (loops the compiler vectorises: four tyres at once), the
+    forces on each wheel body and its brake torque (scalar). ``x.tw`` holds the tyres' values between them."""
     site_xpos, site_xmat, cvel = mj.site_xpos[s], mj.site_xmat[s], mj.cvel[s]
     root = mj.subtree_com[s, 1]
     qvel, xfrc, qfrc = mj.qvel[s], mj.xfrc[s], mj.qfrc[s]
-    slip, diag = x.slip, x.diag
+    c, tw, slip, diag = p.coef, x.tw, x.slip, x.diag
     dt = p.dt
-    relax = ix.relax != 0
-    for w in range(ix.hub_site.shape[0]):
-        site, hb, wb, sd = ix.hub_site[w], ix.hub_body[w], ix.wheel_body[w], ix.spin_dof[w]
-        c = p.coef[ix.wheel_axle[w]]
-        r0 = c[C.UNLOADED_RADIUS]
-        kz = c[C.VERTICAL_STIFFNESS] * c[C.LCZ]
-        cz = c[C.VERTICAL_DAMPING]
+    nw = ix.hub_site.shape[0]
+    for w in range(nw):
+        site, hb, sd = ix.hub_site[w], ix.hub_body[w], ix.spin_dof[w]
         R = site_xmat[site]
         hx, hy = R[0], R[3]  # the hub frame's x axis (heading), horizontal part
         nh = math.sqrt(hx * hx + hy * hy)
@@ -185,10 +193,9 @@ def _wheels(s, ix, p, u, x, mj):
         wx, wy, wz = cvel[hb, 0], cvel[hb, 1], cvel[hb, 2]
         vlx, vly, vlz = cvel[hb, 3], cvel[hb, 4], cvel[hb, 5]
         omega = qvel[sd]
-        Fx = Fy = Fz = Tx = Ty = Tz = 0.0
-        sfx = sfy = smz = skap = salp = 0.0
-        t0, nt = ix.tyre_start[w], ix.tyre_count[w]
-        for t in range(t0, t0 + nt):
+        t0 = ix.tyre_start[w]
+        for t in range(t0, t0 + ix.tyre_count[w]):
+            r0 = c[C.UNLOADED_RADIUS, t]
             o = ix.tyre_offset[t]
             tx, ty, tz = cx + o * ax, cy + o * ay, cz_ + o * az  # tyre centre
             dist = tz / uz  # from the tyre centre down the wheel plane to the road
@@ -198,25 +205,45 @@ def _wheels(s, ix, p, u, x, mj):
             vcy = vly + wz * rx - wx * rz
             vtz = vlz + wx * (ty - root[1]) - wy * (tx - root[0])  # vertical velocity of the tyre centre
             defl = r0 - dist
-            fz = max(kz * defl - cz * vtz, 0.0) if defl > 0.0 else 0.0
+            fz = max(c[C.VERTICAL_STIFFNESS, t] * c[C.LCZ, t] * defl - c[C.VERTICAL_DAMPING, t] * vtz, 0.0) if defl > 0.0 else 0.0
             vx = vcx * hx + vcy * hy
-            vy = vcx * lx + vcy * ly
-            r_eff = r0 - max(defl, 0.0) / 3.0
             den = max(abs(vx), 0.5)
-            kappa = (omega * r_eff - vx) / den
-            alpha = math.atan2(vy, den)
-            if relax:
-                sk, sa = relaxation_lengths(c, fz)
-                kappa = slip[0, t] + (kappa - slip[0, t]) * -math.expm1(-abs(vx) * dt / max(sk, 1e-12))
-                alpha = slip[1, t] + (alpha - slip[1, t]) * -math.expm1(-abs(vx) * dt / max(sa, 1e-12))
-                slip[0, t], slip[1, t] = kappa, alpha
-            if ix.tyre_mirror[t]:
-                fx, fy, mz = tire_forces(c, kappa, -alpha, fz, 0.0)
-                fy, mz = -fy, -mz
-            else:
-                fx, fy, mz = tire_forces(c, kappa, alpha, fz, 0.0)
+            tw[TW_FZ, t], tw[TW_VX, t], tw[TW_DEN, t] = fz, vx, den
+            tw[TW_VY, t] = vcx * lx + vcy * ly
+            tw[TW_KAPPA, t] = (omega * (r0 - max(defl, 0.0) / 3.0) - vx) / den  # the effective rolling radius
+            tw[TW_PX, t], tw[TW_PY, t] = px, py
+    nt = tw.shape[1]
+    for t in range(nt):
+        tw[TW_ALPHA, t] = vm.atan(tw[TW_VY, t] / tw[TW_DEN, t])  # atan2(vy, den), den >= 0.5
+    if ix.relax != 0:  # first-order slip relaxation (PAC2002 lengths)
+        for t in range(nt):
+            sk, sa = relaxation_lengths(c, t, tw[TW_FZ, t])
+            s_dt = abs(tw[TW_VX, t]) * dt
+            k0, a0 = slip[0, t], slip[1, t]
+            k1 = k0 + (tw[TW_KAPPA, t] - k0) * -vm.expm1(-s_dt / vm.vmax(sk, 1e-12))
+            a1 = a0 + (tw[TW_ALPHA, t] - a0) * -vm.expm1(-s_dt / vm.vmax(sa, 1e-12))
+            slip[0, t], slip[1, t] = k1, a1
+            tw[TW_KAPPA, t], tw[TW_ALPHA, t] = k1, a1
+    for t in range(nt):
+        # mirrored for a tyre on the other side than its file's: Fy(alpha) -> -Fy(-alpha), Mz likewise
+        sg = 1.0 - 2.0 * ix.tyre_mirror[t]
+        fx, fy, mz = tyre(c, t, tw[TW_KAPPA, t], sg * tw[TW_ALPHA, t], tw[TW_FZ, t], 0.0)
+        tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t] = fx, sg * fy, sg * mz
+    for w in range(nw):
+        site, wb, sd = ix.hub_site[w], ix.wheel_body[w], ix.spin_dof[w]
+        R = site_xmat[site]
+        hx, hy = R[0], R[3]
+        nh = math.sqrt(hx * hx + hy * hy)
+        hx, hy = hx / nh, hy / nh
+        lx, ly = -hy, hx
+        cx, cy, cz_ = site_xpos[site, 0], site_xpos[site, 1], site_xpos[site, 2]
+        Fx = Fy = Fz = Tx = Ty = Tz = 0.0
+        sfx = sfy = smz = skap = salp = 0.0
+        t0, nt_w = ix.tyre_start[w], ix.tyre_count[w]
+        for t in range(t0, t0 + nt_w):
+            fx, fy, mz, fz = tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t], tw[TW_FZ, t]
             gx, gy = fx * hx + fy * lx, fx * hy + fy * ly
-            dx, dy, dz = px - cx, py - cy, -cz_  # contact point from the wheel centre (the body's com)
+            dx, dy, dz = tw[TW_PX, t] - cx, tw[TW_PY, t] - cy, -cz_  # contact point from the wheel centre (the body's com)
             Fx += gx
             Fy += gy
             Fz += fz
@@ -226,14 +253,15 @@ def _wheels(s, ix, p, u, x, mj):
             sfx += fx
             sfy += fy
             smz += mz
-            skap += kappa
-            salp += alpha
+            skap += tw[TW_KAPPA, t]
+            salp += tw[TW_ALPHA, t]
         xfrc[wb, 0], xfrc[wb, 1], xfrc[wb, 2] = Fx, Fy, Fz
         xfrc[wb, 3], xfrc[wb, 4], xfrc[wb, 5] = Tx, Ty, Tz
+        omega = qvel[sd]
         tb = u.brake_torque[w] + u.brake_p * p.brake_gain[w]
         qfrc[sd] += u.drive[w] - tb * min(max(omega / p.spin_eps, -1.0), 1.0)
         diag[D_FZ, w], diag[D_FX, w], diag[D_FY, w], diag[D_MZ, w] = Fz, sfx, sfy, smz
-        diag[D_KAPPA, w], diag[D_ALPHA, w] = skap / nt, salp / nt
+        diag[D_KAPPA, w], diag[D_ALPHA, w] = skap / nt_w, salp / nt_w
 
 
 @njit(cache=True)
