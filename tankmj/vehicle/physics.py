@@ -101,7 +101,7 @@ def params_dtype(n_axles: int, n_wheels: int, n_modes: int = 2) -> np.dtype:
                    ("brake_gain", f, n_wheels), ("steer_kp", f, 0), ("steer_kd", f, 0), ("steer_ki", f, 0),
                    ("steer_compliance", f, 0), ("fw_k", f, 0), ("fw_lash", f, 0), ("fw_limit", f, 0),
                    ("spin_eps", f, 0), ("dt", f, 0), ("p_max", f, 0), ("q_max", f, 0), ("sgn_p", f, 9),
-                   ("sgn_q", f, 9), ("p_shift", f, 0),
+                   ("sgn_q", f, 9), ("p_shift", f, 0), ("spin_implicit", f, 0),
                    ("slosh", f, 0), ("sl_T", f, (n_modes, 4)), ("sl_w2", f, n_modes), ("sl_c", f, n_modes),
                    ("sl_phi", f, n_modes), ("sl_J", f, n_modes), ("sl_h", f, n_modes), ("sl_mass", f, n_modes),
                    ("sl_frac", f, n_modes), ("sl_w", f, n_modes)])
@@ -143,6 +143,7 @@ class Views(NamedTuple):
     body_ipos: np.ndarray
     body_inertia: np.ndarray
     body_iquat: np.ndarray
+    dof_damping: np.ndarray
 
 
 class Tables(NamedTuple):
@@ -159,10 +160,21 @@ class Tables(NamedTuple):
 
 
 @njit(cache=True)
+def fx_slope(c, kappa, alpha, fz, mirror, fx):
+    """dFx/dkappa of one tyre at (kappa, alpha, fz), N per unit slip: a forward difference of the Magic
+    Formula (``fx`` its value at kappa), on the side away from the nearer slip bound."""
+    h = 1e-4 if kappa < 0.0 else -1e-4
+    f2 = tire_forces(c, kappa + h, -alpha if mirror else alpha, fz, 0.0)[0]
+    return (f2 - fx) / h
+
+
+@njit(cache=True)
 def _wheels(s, ix, p, u, x, mj):
     site_xpos, site_xmat, cvel = mj.site_xpos[s], mj.site_xmat[s], mj.cvel[s]
     root = mj.subtree_com[s, 1]
     qvel, xfrc, qfrc = mj.qvel[s], mj.xfrc[s], mj.qfrc[s]
+    dof_damping = mj.dof_damping[s]
+    implicit = p.spin_implicit != 0.0
     slip, diag = x.slip, x.diag
     dt = p.dt
     relax = ix.relax != 0
@@ -187,6 +199,7 @@ def _wheels(s, ix, p, u, x, mj):
         omega = qvel[sd]
         Fx = Fy = Fz = Tx = Ty = Tz = 0.0
         sfx = sfy = smz = skap = salp = 0.0
+        bw = 0.0  # the spin torque's slope -d(torque)/d(omega) (N m s), >= 0 per tyre
         t0, nt = ix.tyre_start[w], ix.tyre_count[w]
         for t in range(t0, t0 + nt):
             o = ix.tyre_offset[t]
@@ -205,9 +218,11 @@ def _wheels(s, ix, p, u, x, mj):
             den = max(abs(vx), 0.5)
             kappa = (omega * r_eff - vx) / den
             alpha = math.atan2(vy, den)
+            gk = 1.0  # d(kappa fed to the MF)/d(kappa of this step's spin)
             if relax:
                 sk, sa = relaxation_lengths(c, fz)
-                kappa = slip[0, t] + (kappa - slip[0, t]) * -math.expm1(-abs(vx) * dt / max(sk, 1e-12))
+                gk = -math.expm1(-abs(vx) * dt / max(sk, 1e-12))
+                kappa = slip[0, t] + (kappa - slip[0, t]) * gk
                 alpha = slip[1, t] + (alpha - slip[1, t]) * -math.expm1(-abs(vx) * dt / max(sa, 1e-12))
                 slip[0, t], slip[1, t] = kappa, alpha
             if ix.tyre_mirror[t]:
@@ -215,6 +230,8 @@ def _wheels(s, ix, p, u, x, mj):
                 fy, mz = -fy, -mz
             else:
                 fx, fy, mz = tire_forces(c, kappa, alpha, fz, 0.0)
+            if implicit and fz > 0.0:  # spin torque -dist fx, dkappa/domega = gk r_eff / den
+                bw += max(fx_slope(c, kappa, alpha, fz, ix.tyre_mirror[t] != 0, fx), 0.0) * dist * r_eff * gk / den
             gx, gy = fx * hx + fy * lx, fx * hy + fy * ly
             dx, dy, dz = px - cx, py - cy, -cz_  # contact point from the wheel centre (the body's com)
             Fx += gx
@@ -232,6 +249,14 @@ def _wheels(s, ix, p, u, x, mj):
         xfrc[wb, 3], xfrc[wb, 4], xfrc[wb, 5] = Tx, Ty, Tz
         tb = u.brake_torque[w] + u.brake_p * p.brake_gain[w]
         qfrc[sd] += u.drive[w] - tb * min(max(omega / p.spin_eps, -1.0), 1.0)
+        if implicit:
+            # the spin's stiff modes (tyre slip, brake ramp) linearly implicit: their slope as the dof's damping,
+            # which implicitfast puts in M + h D; the passive force -D omega that MuJoCo computed with the damping
+            # it holds now is added back, so the explicit force is unchanged
+            if abs(omega) < p.spin_eps:
+                bw += tb / p.spin_eps
+            qfrc[sd] += dof_damping[sd] * omega
+            dof_damping[sd] = bw
         diag[D_FZ, w], diag[D_FX, w], diag[D_FY, w], diag[D_MZ, w] = Fz, sfx, sfy, smz
         diag[D_KAPPA, w], diag[D_ALPHA, w] = skap / nt, salp / nt
 
