@@ -34,6 +34,9 @@ from .tire import TireParams, load_tire
 #: spin dofs' dof_damping). Off: the time-step study (docs/vehicle.md "Time step") found the spin mode is not
 #: what moves the braking runs with the step (h b / I <= 0.1 at 2 ms with slip relaxation), so it stays an option
 SPIN_IMPLICIT = 0.0
+#: 1: the kineto-static liquid's cg is updated between mj_step2 and mj_step1 from that step's accelerometer
+#: (physics.liquid_after_step), not in the forces two steps late
+LIQUID_AFTER_STEP = 1.0
 SPIN_EPS = 0.5  # rad/s, assumed: brake torque ramps from 0 to full over +-0.5 rad/s of wheel spin (no chatter at lock)
 
 
@@ -166,7 +169,8 @@ class Vehicle:
                      ("steer_ki", sr["servo_integral_Nm_per_rad_s"]),
                      ("steer_compliance", sr.get("compliance_rad_per_Nm", 0.0)),
                      ("fw_k", fw["roll_stiffness_Nm_per_rad"]), ("fw_lash", math.radians(fw.get("roll_lash_deg", 0.0))),
-                     ("fw_limit", math.inf), ("spin_eps", SPIN_EPS), ("spin_implicit", SPIN_IMPLICIT), ("dt", timestep_s), ("p_max", 1.0), ("q_max", 1.0),
+                     ("fw_limit", math.inf), ("spin_eps", SPIN_EPS), ("spin_implicit", SPIN_IMPLICIT),
+                     ("liquid_after_step", LIQUID_AFTER_STEP), ("dt", timestep_s), ("p_max", 1.0), ("q_max", 1.0),
                      ("sgn_p", np.ones(9)), ("sgn_q", np.ones(9))):
             prm[f][0] = v
         self.params = prm
@@ -329,7 +333,7 @@ class Vehicle:
         defl = np.maximum(r0 - d.site_xpos[self.hub_site][:, 2], 0.0)
         d.qvel[0] = speed_m_s
         d.qvel[self.spin_dof] = speed_m_s / (r0 - defl / 3.0)  # free rolling at the effective radius
-        for f in ("slip", "steer_int", "slosh", "failed"):
+        for f in ("slip", "steer_int", "slosh", "acc_prev", "failed"):
             self.state[f] = 0
         self.state["active"] = 1
         self.failure = ""

@@ -171,6 +171,7 @@ def _steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake,
             st[s].failed = 1
             return j
         _call_md(fns[1], a[A_MODEL], a[A_DATA])
+        P.liquid_after_step(0, index[0], p1[0], x1[0], mj, t1)
         _call_md(fns[0], a[A_MODEL], a[A_DATA])
         if _bad_count(a, bad) != w0:
             st[s].failed = 2  # MuJoCo's divergence counters rose: it reset the state

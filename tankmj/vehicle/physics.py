@@ -94,14 +94,16 @@ def params_dtype(n_axles: int, n_wheels: int, n_modes: int = 2) -> np.dtype:
     tank-frame height of the mode's equivalent mass (m), where its force acts; sl_mass (i) its
     compartment's liquid mass for the reaction force (kg; 0: no reaction); sl_frac (i) that mass over the
     whole liquid's; sl_w (i) the mode's weight in the effective slope of the combined table (phi for one
-    compartment). A padded record (sl_T = 0, all else 0) does nothing."""
+    compartment). A padded record (sl_T = 0, all else 0) does nothing. spin_implicit: 1 for the linearly
+    implicit wheel spin (:func:`_wheels`); liquid_after_step: 1 for the kineto-static liquid updated after the
+    integration (:func:`liquid_after_step`)."""
     f = np.float64
     return _dtype([("coef", f, (n_axles, N_COEF)), ("k1", f, n_axles), ("k2", f, n_axles), ("damping", f, n_axles),
                    ("preload", f, n_axles), ("half_spacing", f, n_axles), ("aux_roll", f, n_axles),
                    ("brake_gain", f, n_wheels), ("steer_kp", f, 0), ("steer_kd", f, 0), ("steer_ki", f, 0),
                    ("steer_compliance", f, 0), ("fw_k", f, 0), ("fw_lash", f, 0), ("fw_limit", f, 0),
                    ("spin_eps", f, 0), ("dt", f, 0), ("p_max", f, 0), ("q_max", f, 0), ("sgn_p", f, 9),
-                   ("sgn_q", f, 9), ("p_shift", f, 0), ("spin_implicit", f, 0),
+                   ("sgn_q", f, 9), ("p_shift", f, 0), ("spin_implicit", f, 0), ("liquid_after_step", f, 0),
                    ("slosh", f, 0), ("sl_T", f, (n_modes, 4)), ("sl_w2", f, n_modes), ("sl_c", f, n_modes),
                    ("sl_phi", f, n_modes), ("sl_J", f, n_modes), ("sl_h", f, n_modes), ("sl_mass", f, n_modes),
                    ("sl_frac", f, n_modes), ("sl_w", f, n_modes)])
@@ -121,10 +123,12 @@ def state_dtype(n_wheels: int, n_tyres: int, n_steer: int, n_modes: int = 2) -> 
     inertia); slosh (n_modes, SL_N) per mode record (params_dtype): the modal slope s, its rate, the
     kineto-static slope s_ks it oscillates about, its acceleration, the offset of the whole liquid's cg it
     makes frac phi J (s - s_ks) (m), and its amplitude weighted by its compartment's share of the liquid
-    frac (s - s_ks) (SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E); active, failed (0/1)."""
+    frac (s - s_ks) (SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E); acc_prev (3) the accelerometer the liquid read last
+    (``liquid_after_step``; 0 after a reset); active, failed (0/1)."""
     f = np.float64
     return _dtype([("slip", f, (2, n_tyres)), ("steer_int", f, n_steer), ("diag", f, (N_DIAG, n_wheels)),
-                   ("liq", f, 9), ("slosh", f, (n_modes, SL_N)), ("active", np.int8, 0), ("failed", np.int8, 0)])
+                   ("liq", f, 9), ("slosh", f, (n_modes, SL_N)), ("acc_prev", f, 3), ("active", np.int8, 0),
+                   ("failed", np.int8, 0)])
 
 
 
@@ -391,6 +395,11 @@ def _liquid(s, ix, p, x, mj, tab):
     adr = ix.accel
     sens = mj.sensordata[s]
     a0, a1, a2 = sens[adr], sens[adr + 1], sens[adr + 2]
+    if _after_step(p):  # this step's accelerometer, extrapolated to the next step's time (the one the cg serves)
+        ap = x.acc_prev
+        if ap[2] != 0.0:  # 0: none yet (reset)
+            a0, a1, a2 = 2.0 * a0 - ap[0], 2.0 * a1 - ap[1], 2.0 * a2 - ap[2]
+        ap[0], ap[1], ap[2] = sens[adr], sens[adr + 1], sens[adr + 2]
     if a2 <= MIN_BODY_FORCE_Z:  # -a must point down, clearly, to be a body force the table knows
         return
     n_p, n_q = tab.n_p[s], tab.n_q[s]
@@ -464,9 +473,28 @@ def _sim_forces(s, index, prm, inp, st, mj, tab):
     _suspension(s, ix, p, mj)
     _steering(s, ix, p, u, x, mj)
     _fifth_wheel(s, ix, p, mj)
-    if tab.use[s] != 0:
+    if tab.use[s] != 0 and not _after_step(p):
         _liquid(s, ix, p, x, mj, tab)
     return True
+
+
+@njit(cache=True)
+def _after_step(p):
+    return p.liquid_after_step != 0.0 and p.slosh == 0.0
+
+
+@njit(cache=True)
+def liquid_after_step(s, ix, p, x, mj, tab):
+    """The kineto-static liquid's cg and inertia (:func:`_liquid`) with ``liquid_after_step`` on: called by the
+    step between ``mj_step2`` and ``mj_step1`` (not by :func:`_sim_forces`), so the accelerometer is the one
+    ``mj_step2`` just computed at this step's state and the mass matrix ``mj_step1`` builds at the new state
+    has the new cg; the acceleration is extrapolated linearly to the new state's time (2 a_k - a_(k-1)).
+    In the forces (the old way) the cg a step's dynamics used was from the accelerometer two steps before
+    (the previous step's sensor, and ``mj_step1``'s mass matrix from before the write): a lag of 2 dt that
+    moved the braking runs by ~0.25 % per ms of time step (docs/vehicle.md "Time step"). The dynamic
+    liquid (``slosh``) stays in the forces (its mode reaction is a force of the step)."""
+    if tab.use[s] != 0 and _after_step(p):
+        _liquid(s, ix, p, x, mj, tab)
 
 
 @njit(cache=True)
