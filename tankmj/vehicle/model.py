@@ -30,10 +30,6 @@ from .params import Params, load_vehicle
 from .statics import static_loads
 from .tire import TireParams, load_tire
 
-#: 1: the wheel spin's tyre-slip and brake-ramp slopes integrated linearly implicitly (physics._wheels, via the
-#: spin dofs' dof_damping). Off: the time-step study (docs/vehicle.md "Time step") found the spin mode is not
-#: what moves the braking runs with the step (h b / I <= 0.1 at 2 ms with slip relaxation), so it stays an option
-SPIN_IMPLICIT = 0.0
 #: 1: the kineto-static liquid's cg is updated between mj_step2 and mj_step1 from that step's accelerometer
 #: (physics.liquid_after_step), not in the forces two steps late
 LIQUID_AFTER_STEP = 1.0
@@ -169,8 +165,8 @@ class Vehicle:
                      ("steer_ki", sr["servo_integral_Nm_per_rad_s"]),
                      ("steer_compliance", sr.get("compliance_rad_per_Nm", 0.0)),
                      ("fw_k", fw["roll_stiffness_Nm_per_rad"]), ("fw_lash", math.radians(fw.get("roll_lash_deg", 0.0))),
-                     ("fw_limit", math.inf), ("spin_eps", SPIN_EPS), ("spin_implicit", SPIN_IMPLICIT),
-                     ("liquid_after_step", LIQUID_AFTER_STEP), ("dt", timestep_s), ("p_max", 1.0), ("q_max", 1.0),
+                     ("fw_limit", math.inf), ("spin_eps", SPIN_EPS), ("liquid_after_step", LIQUID_AFTER_STEP),
+                     ("dt", timestep_s), ("p_max", 1.0), ("q_max", 1.0),
                      ("sgn_p", np.ones(9)), ("sgn_q", np.ones(9))):
             prm[f][0] = v
         self.params = prm
@@ -183,7 +179,7 @@ class Vehicle:
                              subtree_com=d.subtree_com[None], qpos=d.qpos[None], qvel=d.qvel[None],
                              sensordata=d.sensordata[None], xfrc=d.xfrc_applied[None], qfrc=d.qfrc_applied[None],
                              body_ipos=m.body_ipos[None], body_inertia=m.body_inertia[None],
-                             body_iquat=m.body_iquat[None], dof_damping=m.dof_damping[None])
+                             body_iquat=m.body_iquat[None])
         self.tables = self._tables()
         self.set_cargo(0.0, np.zeros(3), np.ones(6) * 1e-6 * np.array([1, 1, 1, 0, 0, 0]))
 

@@ -37,7 +37,7 @@ from . import physics as P
 
 #: the columns of a simulation's address row
 ADDR = ("model", "data", "warning", "site_xpos", "site_xmat", "cvel", "subtree_com", "qpos", "qvel", "sensordata",
-        "xfrc", "qfrc", "body_ipos", "body_inertia", "body_iquat", "xpos", "xquat", "dof_damping")
+        "xfrc", "qfrc", "body_ipos", "body_inertia", "body_iquat", "xpos", "xquat")
 A_MODEL, A_DATA, A_WARN = 0, 1, 2
 N_WARNING = int(mujoco.mjtWarning.mjNWARNING)
 #: the sizes a simulation's arrays need: nsite, nbody, nq, nv, nsensordata
@@ -111,7 +111,7 @@ def addresses(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
          "site_xpos": data.site_xpos, "site_xmat": data.site_xmat, "cvel": data.cvel, "subtree_com": data.subtree_com,
          "qpos": data.qpos, "qvel": data.qvel, "sensordata": data.sensordata, "xfrc": data.xfrc_applied,
          "qfrc": data.qfrc_applied, "body_ipos": model.body_ipos, "body_inertia": model.body_inertia,
-         "body_iquat": model.body_iquat, "xpos": data.xpos, "xquat": data.xquat, "dof_damping": model.dof_damping}
+         "body_iquat": model.body_iquat, "xpos": data.xpos, "xquat": data.xquat}
     for k, v in a.items():
         if isinstance(v, np.ndarray):
             if not v.flags.c_contiguous or v.dtype != np.float64:
@@ -136,8 +136,7 @@ def _views(a, dm):
                    qpos=carray(_f64_ptr(a[7]), (1, nq)), qvel=carray(_f64_ptr(a[8]), (1, nv)),
                    sensordata=carray(_f64_ptr(a[9]), (1, nse)), xfrc=carray(_f64_ptr(a[10]), (1, nb, 6)),
                    qfrc=carray(_f64_ptr(a[11]), (1, nv)), body_ipos=carray(_f64_ptr(a[12]), (1, nb, 3)),
-                   body_inertia=carray(_f64_ptr(a[13]), (1, nb, 3)), body_iquat=carray(_f64_ptr(a[14]), (1, nb, 4)),
-                   dof_damping=carray(_f64_ptr(a[17]), (1, nv)))
+                   body_inertia=carray(_f64_ptr(a[13]), (1, nb, 3)), body_iquat=carray(_f64_ptr(a[14]), (1, nb, 4)))
 
 
 @njit(cache=True)

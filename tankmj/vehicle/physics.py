@@ -94,16 +94,15 @@ def params_dtype(n_axles: int, n_wheels: int, n_modes: int = 2) -> np.dtype:
     tank-frame height of the mode's equivalent mass (m), where its force acts; sl_mass (i) its
     compartment's liquid mass for the reaction force (kg; 0: no reaction); sl_frac (i) that mass over the
     whole liquid's; sl_w (i) the mode's weight in the effective slope of the combined table (phi for one
-    compartment). A padded record (sl_T = 0, all else 0) does nothing. spin_implicit: 1 for the linearly
-    implicit wheel spin (:func:`_wheels`); liquid_after_step: 1 for the kineto-static liquid updated after the
-    integration (:func:`liquid_after_step`)."""
+    compartment). A padded record (sl_T = 0, all else 0) does nothing. liquid_after_step: 1 for the
+    kineto-static liquid updated after the integration (:func:`liquid_after_step`)."""
     f = np.float64
     return _dtype([("coef", f, (n_axles, N_COEF)), ("k1", f, n_axles), ("k2", f, n_axles), ("damping", f, n_axles),
                    ("preload", f, n_axles), ("half_spacing", f, n_axles), ("aux_roll", f, n_axles),
                    ("brake_gain", f, n_wheels), ("steer_kp", f, 0), ("steer_kd", f, 0), ("steer_ki", f, 0),
                    ("steer_compliance", f, 0), ("fw_k", f, 0), ("fw_lash", f, 0), ("fw_limit", f, 0),
                    ("spin_eps", f, 0), ("dt", f, 0), ("p_max", f, 0), ("q_max", f, 0), ("sgn_p", f, 9),
-                   ("sgn_q", f, 9), ("p_shift", f, 0), ("spin_implicit", f, 0), ("liquid_after_step", f, 0),
+                   ("sgn_q", f, 9), ("p_shift", f, 0), ("liquid_after_step", f, 0),
                    ("slosh", f, 0), ("sl_T", f, (n_modes, 4)), ("sl_w2", f, n_modes), ("sl_c", f, n_modes),
                    ("sl_phi", f, n_modes), ("sl_J", f, n_modes), ("sl_h", f, n_modes), ("sl_mass", f, n_modes),
                    ("sl_frac", f, n_modes), ("sl_w", f, n_modes)])
@@ -147,7 +146,6 @@ class Views(NamedTuple):
     body_ipos: np.ndarray
     body_inertia: np.ndarray
     body_iquat: np.ndarray
-    dof_damping: np.ndarray
 
 
 class Tables(NamedTuple):
@@ -164,21 +162,10 @@ class Tables(NamedTuple):
 
 
 @njit(cache=True)
-def fx_slope(c, kappa, alpha, fz, mirror, fx):
-    """dFx/dkappa of one tyre at (kappa, alpha, fz), N per unit slip: a forward difference of the Magic
-    Formula (``fx`` its value at kappa), on the side away from the nearer slip bound."""
-    h = 1e-4 if kappa < 0.0 else -1e-4
-    f2 = tire_forces(c, kappa + h, -alpha if mirror else alpha, fz, 0.0)[0]
-    return (f2 - fx) / h
-
-
-@njit(cache=True)
 def _wheels(s, ix, p, u, x, mj):
     site_xpos, site_xmat, cvel = mj.site_xpos[s], mj.site_xmat[s], mj.cvel[s]
     root = mj.subtree_com[s, 1]
     qvel, xfrc, qfrc = mj.qvel[s], mj.xfrc[s], mj.qfrc[s]
-    dof_damping = mj.dof_damping[s]
-    implicit = p.spin_implicit != 0.0
     slip, diag = x.slip, x.diag
     dt = p.dt
     relax = ix.relax != 0
@@ -203,7 +190,6 @@ def _wheels(s, ix, p, u, x, mj):
         omega = qvel[sd]
         Fx = Fy = Fz = Tx = Ty = Tz = 0.0
         sfx = sfy = smz = skap = salp = 0.0
-        bw = 0.0  # the spin torque's slope -d(torque)/d(omega) (N m s), >= 0 per tyre
         t0, nt = ix.tyre_start[w], ix.tyre_count[w]
         for t in range(t0, t0 + nt):
             o = ix.tyre_offset[t]
@@ -222,11 +208,9 @@ def _wheels(s, ix, p, u, x, mj):
             den = max(abs(vx), 0.5)
             kappa = (omega * r_eff - vx) / den
             alpha = math.atan2(vy, den)
-            gk = 1.0  # d(kappa fed to the MF)/d(kappa of this step's spin)
             if relax:
                 sk, sa = relaxation_lengths(c, fz)
-                gk = -math.expm1(-abs(vx) * dt / max(sk, 1e-12))
-                kappa = slip[0, t] + (kappa - slip[0, t]) * gk
+                kappa = slip[0, t] + (kappa - slip[0, t]) * -math.expm1(-abs(vx) * dt / max(sk, 1e-12))
                 alpha = slip[1, t] + (alpha - slip[1, t]) * -math.expm1(-abs(vx) * dt / max(sa, 1e-12))
                 slip[0, t], slip[1, t] = kappa, alpha
             if ix.tyre_mirror[t]:
@@ -234,8 +218,6 @@ def _wheels(s, ix, p, u, x, mj):
                 fy, mz = -fy, -mz
             else:
                 fx, fy, mz = tire_forces(c, kappa, alpha, fz, 0.0)
-            if implicit and fz > 0.0:  # spin torque -dist fx, dkappa/domega = gk r_eff / den
-                bw += max(fx_slope(c, kappa, alpha, fz, ix.tyre_mirror[t] != 0, fx), 0.0) * dist * r_eff * gk / den
             gx, gy = fx * hx + fy * lx, fx * hy + fy * ly
             dx, dy, dz = px - cx, py - cy, -cz_  # contact point from the wheel centre (the body's com)
             Fx += gx
@@ -253,14 +235,6 @@ def _wheels(s, ix, p, u, x, mj):
         xfrc[wb, 3], xfrc[wb, 4], xfrc[wb, 5] = Tx, Ty, Tz
         tb = u.brake_torque[w] + u.brake_p * p.brake_gain[w]
         qfrc[sd] += u.drive[w] - tb * min(max(omega / p.spin_eps, -1.0), 1.0)
-        if implicit:
-            # the spin's stiff modes (tyre slip, brake ramp) linearly implicit: their slope as the dof's damping,
-            # which implicitfast puts in M + h D; the passive force -D omega that MuJoCo computed with the damping
-            # it holds now is added back, so the explicit force is unchanged
-            if abs(omega) < p.spin_eps:
-                bw += tb / p.spin_eps
-            qfrc[sd] += dof_damping[sd] * omega
-            dof_damping[sd] = bw
         diag[D_FZ, w], diag[D_FX, w], diag[D_FY, w], diag[D_MZ, w] = Fz, sfx, sfy, smz
         diag[D_KAPPA, w], diag[D_ALPHA, w] = skap / nt, salp / nt
 
@@ -500,7 +474,8 @@ def liquid_after_step(s, ix, p, x, mj, tab):
 @njit(cache=True)
 def forces(index, prm, inp, st, mj, tab):
     """:func:`_sim_forces` for every active simulation, one after the other (the forces alone, e.g.
-    ``Vehicle.apply_forces``; a step is :mod:`tankmj.vehicle.native`'s); a failed
+    ``Vehicle.apply_forces``, without the kineto-static liquid's cg when ``liquid_after_step`` is on: a step
+    is :mod:`tankmj.vehicle.native`'s, which updates it after the integration); a failed
     simulation is marked in ``st.failed``; returns False when any active one failed. ``index``: a record
     array of one ``index_dtype`` record; ``prm``, ``inp``, ``st``: one record per simulation."""
     ok = True
