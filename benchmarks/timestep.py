@@ -7,8 +7,16 @@ For each scenario below, each time step: the run's peak metrics (LTR, trailer DL
 acceleration and roll, liquid lateral shift, rearward amplification, braking: mean deceleration and
 stopping distance); the relative difference of each from the finest time step's value, and the largest
 over the metrics (a metric below a floor of its own scale is compared in absolute terms of that scale:
-a DLF or LTR on 1, a shift on 0.1 m, an acceleration on 0.1 g). Also the status and end time: a run
-that ends at a lift-off must end at the same record.
+a DLF or LTR on 1, a shift on 0.1 m, an acceleration on 0.1 g). Also the status and end time.
+
+A run that ends at a wheel lift-off ends at the first 100 Hz record after it, and its peaks are read up
+to that record: the LTR rises steeply there (~8 per second in thesis case 2), so a peak read at the end
+record is the LTR some 0-10 ms after the lift-off, that delay set by where the lift-off falls between
+records (and record times move with the step: a record is taken after step k * every, at k * 10 ms + dt).
+For such a run the study therefore compares, as well, what is defined by the motion itself: the lift-off
+time (the lifting wheel's load extrapolated linearly to zero from its last two loaded records;
+``lift_off_s``, its difference ``lift_off_shift_ms``) and the LTRs at that time (interpolated between
+the records around it; ``ltr_at_lift_off``, ``ltr_trailer_at_lift_off``, in ``max_rel_diff``).
 """
 
 from __future__ import annotations
@@ -17,6 +25,9 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
+from tankmj.metrics import WheelLayout, ltr
 from tankmj.sim.run import run
 from tankmj.sim.scenario import load_scenario
 
@@ -27,7 +38,7 @@ METRICS = {  # name: scale below which the difference is taken in absolute terms
     "ltr_peak": 1.0, "ltr_trailer_peak": 1.0, "dlf_trailer_peak": 1.0, "dlf_trailer_min": 1.0,
     "ay_trailer_peak_g": 0.1, "ay_tractor_peak_g": 0.1, "roll_trailer_peak_deg": 1.0, "rwa": 1.0,
     "liquid_shift_peak_m.1": 0.1, "mean_deceleration_g": 0.1, "stopping_distance_m": 1.0,
-    "articulation_peak_deg": 1.0,
+    "articulation_peak_deg": 1.0, "ltr_at_lift_off": 1.0, "ltr_trailer_at_lift_off": 1.0,
 }
 
 
@@ -37,6 +48,22 @@ def _get(m, key):
     if i and isinstance(v, list):
         v = v[int(i)]
     return v if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+def lift_off(r, trailer_axles) -> dict:
+    """The lift-off time and the LTRs at it, from a run's records (see the module); {} unless it ended so."""
+    if r["status"] != "wheel_lift_off":
+        return {}
+    t, fz = r["records"]["t"], r["records"]["fz"]
+    w = int(np.argmin(fz[-1]))
+    k = int(np.flatnonzero(fz[:, w] > 0)[-1])  # the wheel's last loaded record (the next is the end record)
+    f0, f1 = fz[k - 1, w], fz[k, w]
+    t_lo = float(t[k] + f1 * (t[k] - t[k - 1]) / (f0 - f1)) if f0 > f1 else float(t[k])
+    out = {"lift_off_s": t_lo, "lift_off_wheel": w}
+    for name, axles in (("ltr_at_lift_off", None), ("ltr_trailer_at_lift_off", trailer_axles)):
+        L = ltr(fz[k:k + 2], axles)
+        out[name] = float(np.interp(t_lo, t[k:k + 2], L))
+    return out
 
 
 def main():
@@ -49,7 +76,12 @@ def main():
     for name in SCENARIOS:
         res = {}
         for dt in dts:
-            r = run(load_scenario(ROOT / "scenarios" / name, [f"timestep_s={dt}"]))
+            scn = load_scenario(ROOT / "scenarios" / name, [f"timestep_s={dt}"])
+            axles = scn.load_vehicle().axles
+            lay = WheelLayout([a.name for a in axles], [a.unit for a in axles])
+            r = run(scn, records=True)
+            r["metrics"] = {**(r["metrics"] or {}), **lift_off(r, lay.trailer_axles)}
+            r.pop("records")
             res[dt] = r
         ref = res[dts[0]]["metrics"] or {}
         rows = {}
@@ -61,7 +93,10 @@ def main():
                 if x is None or x0 is None:
                     continue
                 d[k] = abs(x - x0) / max(abs(x0), scale)
-            rows[dt] = {"status": res[dt]["status"], "simulated_s": res[dt]["simulated_s"],
+            lo = {}
+            if "lift_off_s" in m and "lift_off_s" in ref:
+                lo = {"lift_off_s": m["lift_off_s"], "lift_off_shift_ms": 1e3 * (m["lift_off_s"] - ref["lift_off_s"])}
+            rows[dt] = {"status": res[dt]["status"], "simulated_s": res[dt]["simulated_s"], **lo,
                         "max_rel_diff": max(d.values()) if d else None,
                         "worst_metric": max(d, key=d.get) if d else None, "diff": d,
                         "us_per_step": res[dt]["timing"]["us_per_step"]}
