@@ -46,6 +46,7 @@ SLOW_MODULES = {
 }
 SLOW_TESTS = (
     "test_run.py::test_thesis_scenario_summary_shows_the_printed_values",
+    "test_run.py::test_braking_with_liquid_moves_little_with_the_time_step",  # ~9 s: builds the T5 table
     "test_liquid.py::test_table_against_exact_solves", "test_liquid.py::test_against_cut_mesh",
     "test_report.py::test_report_peaks_are_the_runs_metrics", "test_report.py::test_compare_two_logs",
     "test_cli.py::test_loadshift_png_and_csv", "test_cli.py::test_readable_table_and_list",
