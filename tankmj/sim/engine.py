@@ -12,8 +12,9 @@ engines share one definition and the per-step Python stays small.
 
 Step order: forces from the current kinematics, then ``mj_step2``
 (integrate), then ``mj_step1`` (position and velocity stages at the new
-state). The accelerometers (the liquid's body force) are the previous
-step's.
+state). The accelerometers are the previous step's (its ``mj_step2``'s); the kineto-static liquid's
+cg is set between ``mj_step2`` and ``mj_step1`` from the tank's, extrapolated one step
+(:func:`tankmj.vehicle.physics.liquid_after_step`).
 """
 
 from __future__ import annotations

@@ -356,8 +356,9 @@ class Vehicle:
     def advance(self, n: int = 1) -> bool:
         """``n`` steps (:mod:`tankmj.vehicle.native`, the one definition of a step): the forces from the
         current kinematics, mj_step2 integrates, mj_step1 makes the position- and velocity-dependent fields
-        current at the new state (the accelerometer the liquid reads is the previous step's, computed in its
-        mj_step2). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
+        current at the new state; between the two the kineto-static liquid's cg is set from the accelerometer
+        mj_step2 computed (physics.liquid_after_step; the dynamic liquid reads the previous step's in the
+        forces). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
         is no longer finite (then without stepping) or MuJoCo warned of a divergence (it resets the state when
         accelerations blow up and carries on with finite numbers: its warning counters are the only sign,
         DESIGN.md); a failed vehicle is not stepped again."""
