@@ -30,6 +30,9 @@ from .params import Params, load_vehicle
 from .statics import static_loads
 from .tire import TireParams, load_tire
 
+#: 1: the kineto-static liquid's cg is updated between mj_step2 and mj_step1 from that step's accelerometer
+#: (physics.liquid_after_step), not in the forces two steps late
+LIQUID_AFTER_STEP = 1.0
 SPIN_EPS = 0.5  # rad/s, assumed: brake torque ramps from 0 to full over +-0.5 rad/s of wheel spin (no chatter at lock)
 
 
@@ -163,7 +166,8 @@ class Vehicle:
                      ("steer_ki", sr["servo_integral_Nm_per_rad_s"]),
                      ("steer_compliance", sr.get("compliance_rad_per_Nm", 0.0)),
                      ("fw_k", fw["roll_stiffness_Nm_per_rad"]), ("fw_lash", math.radians(fw.get("roll_lash_deg", 0.0))),
-                     ("fw_limit", math.inf), ("spin_eps", SPIN_EPS), ("dt", timestep_s), ("p_max", 1.0), ("q_max", 1.0),
+                     ("fw_limit", math.inf), ("spin_eps", SPIN_EPS), ("liquid_after_step", LIQUID_AFTER_STEP),
+                     ("dt", timestep_s), ("p_max", 1.0), ("q_max", 1.0),
                      ("sgn_p", np.ones(9)), ("sgn_q", np.ones(9))):
             prm[f][0] = v
         self.params = prm
@@ -326,7 +330,7 @@ class Vehicle:
         defl = np.maximum(r0 - d.site_xpos[self.hub_site][:, 2], 0.0)
         d.qvel[0] = speed_m_s
         d.qvel[self.spin_dof] = speed_m_s / (r0 - defl / 3.0)  # free rolling at the effective radius
-        for f in ("slip", "steer_int", "slosh", "failed"):
+        for f in ("slip", "steer_int", "slosh", "acc_prev", "failed"):
             self.state[f] = 0
         self.state["active"] = 1
         self.failure = ""
@@ -353,8 +357,9 @@ class Vehicle:
     def advance(self, n: int = 1) -> bool:
         """``n`` steps (:mod:`tankmj.vehicle.native`, the one definition of a step): the forces from the
         current kinematics, mj_step2 integrates, mj_step1 makes the position- and velocity-dependent fields
-        current at the new state (the accelerometer the liquid reads is the previous step's, computed in its
-        mj_step2). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
+        current at the new state; between the two the kineto-static liquid's cg is set from the accelerometer
+        mj_step2 computed (physics.liquid_after_step; the dynamic liquid reads the previous step's in the
+        forces). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
         is no longer finite (then without stepping) or MuJoCo warned of a divergence (it resets the state when
         accelerations blow up and carries on with finite numbers: its warning counters are the only sign,
         DESIGN.md); a failed vehicle is not stepped again."""
