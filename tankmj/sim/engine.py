@@ -2,10 +2,10 @@
 
 A *stepper* holds ``nsim`` simulations of the same MJCF and exposes their
 state as ``(nsim, ...)`` arrays (for one run: views of its MjData); the loop
-here gives the stepper the inputs of the whole run, lets it take the steps up
-to the next record in compiled code (:mod:`tankmj.vehicle.native`), and every
-10 ms copies a few raw arrays into a :class:`Recorder` (one compiled copy for
-all simulations). Everything a run reports (lateral
+here gives the stepper the inputs of the whole run and runs it in compiled
+calls (:func:`_record_loop`: the steps of :mod:`tankmj.vehicle.native`, and every
+10 ms a copy of a few raw arrays into a :class:`Recorder`, the speed hold and
+the end checks), each 0.1 s of simulated time or up to a run's end. Everything a run reports (lateral
 accelerations, roll, LTR, liquid shift and moments ...) is derived from those
 raw records afterwards, vectorised over time, by :func:`derive`, so that both
 engines share one definition and the per-step Python stays small.
@@ -28,6 +28,7 @@ from scipy.signal import lfilter
 
 from .. import metrics
 from ..errors import RunTimeout
+from ..vehicle import native as N
 from ..vehicle import physics as P
 from ..vehicle.model import n_modes
 
@@ -50,8 +51,8 @@ LIQUID_FIELDS = ("cg_x_m", "cg_y_m", "cg_z_m", "shift_x_m", "shift_y_m", "shift_
 
 
 class Deadline:
-    """A run's wall-time limit, checked cooperatively by the stepping loops at their records (every 10 ms
-    of simulated time, one ``time.monotonic()`` call: nothing per step), never by a signal or a thread: a
+    """A run's wall-time limit, checked cooperatively by the stepping loops between their compiled calls
+    (every 0.1 s of simulated time, one ``time.monotonic()`` call: nothing per step), never by a signal or a thread: a
     run past it raises :class:`tankmj.errors.RunTimeout` (:func:`simulate`) or is ended as a ``timeout``
     (the batch's slot loop, :func:`tankmj.sim.batch.run_slots`). A call that never returns (MuJoCo, the
     force kernel, a table build) is not seen until it does: for that the processes and dask engines stop the
@@ -292,7 +293,7 @@ def inputs_of(scn, p) -> dict:
 def simulate(stepper, scns, inputs, progress=None, on_record=None, deadline: Deadline | None = None):
     """Settle, then run every simulation through its inputs with end conditions; returns
     (Recorder, statuses, messages, static roll-plane states, lift-off roll-plane states, loop seconds, steps).
-    ``deadline``: checked every 10 ms of simulated time (every 100 ms while settling); past it, RunTimeout."""
+    ``deadline``: checked every 0.1 s of simulated time (between the compiled calls); past it, RunTimeout."""
     nsim = stepper.nsim
     dt = scns[0].timestep_s
     lay = stepper.layout
@@ -343,44 +344,38 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None, deadline: Dea
     for s in np.flatnonzero(stepper.failed):
         status[s], message[s], active[s] = "diverged", f"diverged while settling (the first {scns[0].settle_s:g} s): {stepper.failure(s)}", False
         stepper.deactivate(s)
+    # the run in compiled calls (_record_loop: the steps, the records, the speed hold and the end checks),
+    # each up to CALL_RECORDS records or the first record where a simulation ends or fails; between them:
+    # the statuses, the deadline, the log's callback, the progress
+    loop = RecordLoop(stepper, rec, lay, steer, brake, hold, v_hold, e_int, mass, n_own, wl, max_roll, min_speed)
     k = 0
     i = 0  # the next step
     next_progress = 2000
     while i < n_run and active.any():
-        # steps i .. r in one call: r the next record step (a multiple of ``every``) or the last step
-        r = min(-(-i // every) * every, n_run - 1)
-        ok = stepper.advance(r - i + 1, i + 1)
-        i = r + 1
+        i, k, n_last, failed, ended = loop.run(i, k, n_run, every, 1 if (deadline is not None and i == 0 and n_settle == 0) else CALL_RECORDS)
         steps = i
-        if not ok:
+        if failed:
             for s in np.flatnonzero(stepper.failed & active):
+                stepper.fail_step[s] = stepper.steps - n_last + int(stepper.taken[s])
                 status[s], message[s] = "diverged", f"diverged: {stepper.failure(s)}"
                 active[s] = False
                 stepper.deactivate(s)
-        if r % every == 0:
-            if deadline is not None:
-                if r == 0 and n_settle == 0:
-                    deadline.excuse(time.monotonic() - t_first)
-                deadline.check((r + 1) * dt)
-            rec.take(k, r, stepper, lay, active)
-            k += 1
-            if hold_any:  # PI drive torque on the tractor tandem, off while braking (100 Hz)
-                err = v_hold - np.hypot(stepper.qvel[:, 0], stepper.qvel[:, 1])
-                on = hold & (brake[:, r] <= 0.0)
-                e_int = np.where(on, e_int + err * every * dt, e_int)
-                tq = np.where(on, np.maximum(0.0, mass * lay.r0 * (err / HOLD_TAU_S + e_int / HOLD_TAU_S**2 / 4)), 0.0)
-                drive[:] = np.where(lay.drive_sides, tq[:, None] / lay.drive_sides.sum(), 0.0)
+        if ended:
             act = np.flatnonzero(active)
-            for s, st, msg in ends(stepper, act, lay, np.full(len(act), r), dt, n_own, wl, max_roll, min_speed, scns):
+            for s, st, msg in _messages(act, loop.codes[act], loop.code_step[act], dt, max_roll, scns):
                 status[s], message[s] = st, msg
                 if st == "wheel_lift_off":
                     lift_state[s] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
                 active[s] = False
                 stepper.deactivate(s)
-            if on_record is not None:
-                on_record(rec, k)
+        if deadline is not None:
+            if i == 1 and n_settle == 0:
+                deadline.excuse(time.monotonic() - t_first)
+            deadline.check(i * dt)
+        if on_record is not None:
+            on_record(rec, k)
         if progress and i >= next_progress:
-            next_progress += 2000
+            next_progress = (i // 2000 + 1) * 2000
             progress(f"  t = {i * dt:5.1f} s")
     return rec, status, message, static_state, lift_state, time.perf_counter() - t_loop, n_settle + steps
 
@@ -397,9 +392,18 @@ def ends(stepper, S, lay, i, dt, n_own, wl, max_roll, min_speed, scns) -> list:
     i = np.asarray(i, dtype=np.int64)
     code = _end_codes(S, i, n_own, wl, max_roll, min_speed, stepper.state["diag"], stepper.qpos, stepper.qvel,
                       stepper.xquat, lay.trailer)
+    k = np.flatnonzero(code)
+    return _messages(S[k], code[k], i[k], dt, max_roll, scns)
+
+
+def _messages(S, codes, i, dt, max_roll, scns) -> list:
+    """[(simulation, status, message)] of the end codes (:func:`_end_codes`) ``codes`` of simulations ``S``
+    after their own step ``i`` (0: goes on, left out)."""
     out = []
-    for k in np.flatnonzero(code):
-        s, t, c = int(S[k]), (int(i[k]) + 1) * dt, int(code[k])
+    for s, c, st in zip(np.asarray(S).tolist(), np.asarray(codes).tolist(), np.asarray(i).tolist()):
+        t = (st + 1) * dt
+        if c == 0:
+            continue
         if c == 1:
             out.append((s, "completed", ""))
         elif c == 2:
@@ -432,3 +436,132 @@ def _end_codes(S, i, n_own, wl, max_roll, min_speed, diag, qpos, qvel, xquat, tr
         elif math.hypot(qvel[s, 0], qvel[s, 1]) < min_speed[s]:
             code[k] = 4
     return code
+
+
+#: records per compiled call of a run's loop (0.1 s of simulated time at 100 Hz): the deadline, the log's
+#: callback and the progress are looked at between calls
+CALL_RECORDS = 10
+
+
+class RecordLoop:
+    """A run's stepping loop in compiled calls (:func:`_record_loop`) on a :class:`~tankmj.sim.steppers.Stepper`
+    and a :class:`Recorder`: its arguments bound once (numba re-types every argument on each call)."""
+
+    def __init__(self, stepper, rec, lay, steer, brake, hold, v_hold, e_int, mass, n_own, wl, max_roll, min_speed):
+        nsim = stepper.nsim
+        self.stepper = stepper
+        self.codes = np.zeros(nsim, dtype=np.int64)
+        self.code_step = np.zeros(nsim, dtype=np.int64)
+        self.out = np.zeros(5, dtype=np.int64)
+        own = stepper._gather is None
+        drive_sides = np.asarray(lay.drive_sides, dtype=np.float64)
+        st = stepper
+        self._args = [
+            st.index, st.params, st.inputs, st.state, st.vehicles[0].tables if own else st.tables, st.addr, st.dims,
+            N.FUNCS, N._BAD, st.steer, st.brake, st.col0, st.taken,
+            st.state["active"], st.state["diag"], st.state["liq"], st.state["slosh"],
+            not own, st.qpos, st.qvel, st.xpos, st.xquat, st.site_xpos, st.site_xmat, st.subtree_com, st.sensordata,
+            lay.bodies, lay.sites_mat, lay.sites_pos, lay.wheel_bodies,
+            rec.step, rec.n, rec.qpos, rec.qvel, rec.xpos, rec.xquat, rec.site_mat, rec.site_pos, rec.sens, rec.diag,
+            rec.liq, rec.slosh, rec.wheel_xpos, rec.wheel_xquat,
+            np.asarray(hold, dtype=np.bool_), np.asarray(v_hold, float), e_int, np.asarray(mass, float), float(lay.r0),
+            drive_sides, brake, np.asarray(n_own, dtype=np.int64), np.asarray(wl, dtype=np.bool_),
+            np.asarray(max_roll, float), np.asarray(min_speed, float), int(lay.trailer), self.codes, self.code_step,
+            self.out]
+        self._call = None
+
+    def run(self, i, k, n_run, every, kmax):
+        """From step ``i`` and record ``k``: up to ``kmax`` records, or to the first record where a simulation
+        ends (``codes``), or to the end of the chunk where one failed; returns (i, k, steps in the last
+        chunk, failed, ended)."""
+        head = (int(kmax), int(i), int(k), int(n_run), int(every))
+        if self._call is None:
+            self._call = N.entry(_record_loop, (*head, *self._args))
+        self._call(*head, *self._args)
+        o = self.out
+        self.stepper.steps += int(o[2])
+        return int(o[0]), int(o[1]), int(o[3]), bool(o[4] & 1), bool(o[4] & 2)
+
+
+@njit(cache=True)
+def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken,
+                 st_active, st_diag, st_liq, st_slosh, gathered, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata, bodies, sites_mat,
+                 sites_pos, wheel_bodies, r_step, r_n, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos, r_sens,
+                 r_diag, r_liq, r_slosh, r_wheel_xpos, r_wheel_xquat, hold, v_hold, e_int, mass, r0, drive_sides,
+                 brake_run, n_own, wl, max_roll, min_speed, trailer, codes, code_step, out):
+    """The loop of :func:`simulate` from step ``i``: the steps up to each record step (a multiple of
+    ``every``, or the run's last step; :func:`tankmj.vehicle.native.steps_serial`), at a record step the
+    record ``k`` of every simulation (:func:`_take`), the speed hold's drive torque (PI on the driven wheels,
+    off while braking) and the end conditions (:func:`_end_codes`) of the active ones. Stops after ``kmax``
+    records, at a record where a simulation ends (``codes``, ``code_step``: its own step), or after a chunk
+    where one failed (it is made inactive; ``state.failed`` says why). ``out``: the next step, the next
+    record, the steps taken, the steps of the last chunk, flags (1: a failure, 2: an end)."""
+    nsim = st.shape[0]
+    sims = np.arange(nsim)
+    ks = np.zeros(nsim, dtype=np.int64)
+    steps = 0
+    n = 0
+    flags = 0
+    nrec = 0
+    n_drive = 0.0
+    for j in range(drive_sides.shape[0]):
+        n_drive += drive_sides[j]
+    while i < n_run and nrec < kmax:
+        r = min(-(-i // every) * every, n_run - 1)
+        n = r - i + 1
+        for s in range(nsim):
+            col0[s] = i + 1
+        for s in range(nsim):
+            was = st[s].failed
+            taken[s] = N._steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
+            if was == 0 and st[s].failed != 0:
+                st[s].active = 0
+                flags |= 1
+        if gathered:
+            N.gather(addr, dm, st_active, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
+        steps += n
+        i = r + 1
+        if r % every == 0:
+            r_step[k] = r
+            for s in range(nsim):
+                ks[s] = k
+            _take(ks, sims, qpos, qvel, xpos, xquat, site_xmat, site_xpos, sensordata, st_diag, st_liq, st_slosh,
+                  bodies, sites_mat, sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos,
+                  r_sens, r_diag, r_liq, r_slosh, r_wheel_xpos, r_wheel_xquat)
+            for s in range(nsim):
+                if st[s].active != 0:
+                    r_n[s] = k + 1
+            k += 1
+            nrec += 1
+            dt = prm[0].dt
+            for s in range(nsim):
+                if not hold[s]:
+                    continue
+                err = v_hold[s] - math.hypot(qvel[s, 0], qvel[s, 1])
+                tq = 0.0
+                if brake_run[s, r] <= 0.0:
+                    e_int[s] += err * every * dt
+                    tq = max(0.0, mass[s] * r0 * (err / HOLD_TAU_S + e_int[s] / HOLD_TAU_S**2 / 4))
+                for j in range(drive_sides.shape[0]):
+                    inp[s].drive[j] = drive_sides[j] * tq / n_drive
+            na = 0
+            for s in range(nsim):
+                na += st[s].active != 0
+            S = np.empty(na, dtype=np.int64)
+            na = 0
+            for s in range(nsim):
+                if st[s].active != 0:
+                    S[na] = s
+                    na += 1
+            c = _end_codes(S, np.full(na, r, dtype=np.int64), n_own, wl, max_roll, min_speed, st_diag, qpos, qvel,
+                           xquat, trailer)
+            for s in range(nsim):
+                codes[s] = 0
+            for a in range(na):
+                codes[S[a]] = c[a]
+                code_step[S[a]] = r
+                if c[a] != 0:
+                    flags |= 2
+        if flags:
+            break
+    out[0], out[1], out[2], out[3], out[4] = i, k, steps, n, flags
