@@ -315,3 +315,50 @@ def test_liquid_scene_bytes_are_the_updated_message():
         dicts = SceneUpdate.FromString(stamp_scene(scene_update(
             [_entity_value(e, 0, "l") for e in scene.liquid_entities(0.3, surf)]), t_ns))
         assert ref == dicts
+
+
+def _messages(path):
+    with open(path, "rb") as fh:
+        return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(fh).iter_messages(log_time_order=False)]
+
+
+def test_the_writer_thread_writes_the_inline_log(tmp_path, monkeypatch):
+    """A run whose full chunks go to the writer thread gives the same messages, byte for byte and in the
+    same order, as the same run written inline (the log's start time fixed: messages carry it)."""
+    import time
+
+    from tankmj.log.runwriter import RunWriter
+    from tankmj.sim.run import run
+    from tankmj.sim.scenario import load_scenario
+
+    scn = load_scenario(ROOT / "scenarios" / "thesis" / "case4_T3.toml", ["duration_s=3.55"])
+    monkeypatch.setattr(time, "time_ns", lambda: 1_800_000_000_000_000_000)
+    run(scn, out=tmp_path / "thread.mcap")
+    monkeypatch.setattr(RunWriter, "threaded", False)
+    run(scn, out=tmp_path / "inline.mcap")
+    a, b = _messages(tmp_path / "thread.mcap"), _messages(tmp_path / "inline.mcap")
+    assert len(a) > 900 and a == b
+
+
+def test_an_error_on_the_writer_thread_fails_the_run_and_keeps_the_log(tmp_path, monkeypatch):
+    """A chunk that fails on the writer thread is not lost silently: the run raises it, and the log is
+    finalised (readable, its status says failed) with the chunks written before."""
+    from tankmj.log.runwriter import RunWriter
+    from tankmj.sim.run import run
+    from tankmj.sim.scenario import load_scenario
+
+    write = RunWriter._write
+
+    def second_chunk_fails(self, rec, k):
+        if self.done >= 100:
+            raise OSError("disk full (test)")
+        write(self, rec, k)
+
+    monkeypatch.setattr(RunWriter, "_write", second_chunk_fails)
+    scn = load_scenario(ROOT / "scenarios" / "thesis" / "case4_T3.toml", ["duration_s=3.55"])
+    out = tmp_path / "run.mcap"
+    with pytest.raises(OSError, match="disk full"):
+        run(scn, out=out)
+    meta = read_metadata(out)
+    assert "fail" in json.dumps(meta).lower()
+    assert read_run(out)["/vehicle"][-1][1]["t_s"] <= 1.0 + 1e-9

@@ -34,6 +34,8 @@ tank mesh once, and deriving the fields (``tankmj.sim.engine.derive``).
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from . import scene, schemas
@@ -53,9 +55,14 @@ class RunWriter:
     """Writes a run's records to its :class:`~tankmj.log.RunLog` a chunk at a time.
 
     ``on_record(rec, k)`` is the simulation's record callback; ``flush(rec, k)`` writes what is left
-    (call it when the run ends). A chunk's messages are encoded in bulk (:mod:`tankmj.log.wire`: the
-    plot rows of the four plot topics together, /tf in protobuf's wire format) and written in log-time
-    order (:meth:`RunLog.write_batch`)."""
+    (call it when the run ends); ``drain()`` waits for the chunk in flight. A chunk's messages are encoded
+    in bulk (:mod:`tankmj.log.wire`: the plot rows of the four plot topics together, /tf in protobuf's
+    wire format) and written in log-time order (:meth:`RunLog.write_batch`).
+
+    Every full chunk is written on a writer thread while the run steps on (the compiled steps release the
+    GIL, :func:`tankmj.sim.engine._record_loop`): it reads only records the stepping has finished, one
+    chunk is in flight at a time, and the chunks are written in order, so the log is the same bytes as
+    written inline; an error on the thread is raised by the next ``on_record``, ``flush`` or ``drain``."""
 
     def __init__(self, log, scn, tank, table, lay, inp, static9, veh, fields):
         from ..sim.engine import derive  # the records -> fields (the run's one definition)
@@ -66,6 +73,9 @@ class RunWriter:
         self.weight = None if getattr(veh, "slosh", None) is None else np.asarray(veh.slosh.weights)
         self.vehicle_fields, self.liquid_fields = fields
         self.done = 0
+        self._sent = 0  # records handed to the writer thread
+        self._pending = None  # the chunk in flight (a Future)
+        self._pool = None
         names = lay.wheel_names
         self.rows = log.rows_batch([
             ("/vehicle", ["t_s", *self.vehicle_fields]),
@@ -107,11 +117,45 @@ class RunWriter:
         t_ns = self.log.origin_ns + round(t * 1e9)
         return (self.log._foxglove("/scene", "foxglove.SceneUpdate"), t_ns, self.liquid_scene.bytes(t_ns, surf))
 
+    threaded = True  # False: every chunk written inline (the reference the tests compare the thread with)
+
     def on_record(self, rec, k):
-        if k - self.done >= LOG_CHUNK:
+        if k - self._sent >= LOG_CHUNK and not self.threaded:
             self.flush(rec, k)
+            self._sent = k
+        elif k - self._sent >= LOG_CHUNK:
+            self.drain()
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(1, thread_name_prefix="tankmj-log")
+            self._pending = self._pool.submit(self._write, rec, k)
+            self._sent = k
+
+    def drain(self):
+        """Wait for the chunk in flight (its error, if any, is raised here) and stop the writer thread."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
+
+    def close(self, raise_errors: bool = True):
+        """The writer thread's last chunk waited for and the thread stopped; its error raised only with
+        ``raise_errors`` (not while another error is on its way out)."""
+        try:
+            if raise_errors:
+                self.drain()
+            elif self._pending is not None:
+                self._pending.exception()
+                self._pending = None
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
+                self._pool = None
 
     def flush(self, rec, k):
+        """Write records up to ``k`` now (after the chunk in flight)."""
+        self.drain()
+        self._write(rec, k)
+
+    def _write(self, rec, k):
         if k <= self.done:
             return
         k0 = self.done

@@ -483,7 +483,7 @@ class RecordLoop:
         return int(o[0]), int(o[1]), int(o[3]), bool(o[4] & 1), bool(o[4] & 2)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # the GIL released: a run's log is written on a thread meanwhile
 def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken,
                  st_active, st_diag, st_liq, st_slosh, gathered, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata, bodies, sites_mat,
                  sites_pos, wheel_bodies, r_step, r_n, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos, r_sens,

@@ -164,6 +164,7 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False, deadline=
             res["metrics"].update(static_tyre_metrics(veh))
     finally:
         if log is not None:
+            writer.close(raise_errors=result is not None)
             if result is not None:
                 rec, status, message = result[0], result[1][0], result[2][0]
                 writer.flush(rec, rec.n[0])
