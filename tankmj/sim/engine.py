@@ -483,6 +483,23 @@ class RecordLoop:
         return int(o[0]), int(o[1]), int(o[3]), bool(o[4] & 1), bool(o[4] & 2)
 
 
+@njit(cache=True)
+def hold_drive(s, every, dt, v_hold, e_int, brake, qvel, mass, r0, drive_sides, drive):
+    """The speed hold of simulation ``s`` at a record (every ``every`` steps of ``dt``): a PI drive torque (time constant
+    HOLD_TAU_S, critically damped) shared by the driven wheel sides (``drive_sides`` 1/0), off while the
+    brake pressure ``brake`` is on; ``e_int``: its integral state, updated."""
+    err = v_hold[s] - math.hypot(qvel[s, 0], qvel[s, 1])
+    tq = 0.0
+    if brake <= 0.0:
+        e_int[s] += err * every * dt
+        tq = max(0.0, mass[s] * r0 * (err / HOLD_TAU_S + e_int[s] / HOLD_TAU_S**2 / 4))
+    n = 0.0
+    for j in range(drive_sides.shape[0]):
+        n += drive_sides[j]
+    for j in range(drive_sides.shape[0]):
+        drive[j] = drive_sides[j] * tq / n
+
+
 @njit(cache=True, nogil=True)  # the GIL released: a run's log is written on a thread meanwhile
 def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken,
                  st_active, st_diag, st_liq, st_slosh, gathered, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata, bodies, sites_mat,
@@ -503,9 +520,6 @@ def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, f
     n = 0
     flags = 0
     nrec = 0
-    n_drive = 0.0
-    for j in range(drive_sides.shape[0]):
-        n_drive += drive_sides[j]
     while i < n_run and nrec < kmax:
         r = min(-(-i // every) * every, n_run - 1)
         n = r - i + 1
@@ -533,17 +547,10 @@ def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, f
                     r_n[s] = k + 1
             k += 1
             nrec += 1
-            dt = prm[0].dt
             for s in range(nsim):
-                if not hold[s]:
-                    continue
-                err = v_hold[s] - math.hypot(qvel[s, 0], qvel[s, 1])
-                tq = 0.0
-                if brake_run[s, r] <= 0.0:
-                    e_int[s] += err * every * dt
-                    tq = max(0.0, mass[s] * r0 * (err / HOLD_TAU_S + e_int[s] / HOLD_TAU_S**2 / 4))
-                for j in range(drive_sides.shape[0]):
-                    inp[s].drive[j] = drive_sides[j] * tq / n_drive
+                if hold[s]:
+                    hold_drive(s, every, prm[0].dt, v_hold, e_int, brake_run[s, r], qvel, mass, r0, drive_sides,
+                               inp[s].drive)
             na = 0
             for s in range(nsim):
                 na += st[s].active != 0
