@@ -15,6 +15,7 @@ ids are resolved by name once into :class:`tankmj.vehicle.physics.Index`; the fo
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 
@@ -74,6 +75,33 @@ def with_modes(records, n: int):
     return out
 
 
+_MODELS: dict = {}  # MJCF text -> its compiled MjModel (never handed out: each vehicle gets its own copy)
+_MODELS_MAX = 8
+_COEFS: dict = {}  # id(TireParams) -> (the tyre, its coef_vector): a .tir file is read-only once read
+
+
+def compiled_model(xml: str) -> mujoco.MjModel:
+    """A compiled MjModel of the MJCF ``xml``: a copy (``mj_copyModel``, every field equal) of the one this
+    process compiled first for that text, so a batch's runs of one vehicle file compile it once (a copy costs
+    half a compile). The caller owns the copy (a run writes its cargo and time step into it)."""
+    m = _MODELS.get(xml)
+    if m is None:
+        if len(_MODELS) >= _MODELS_MAX:
+            _MODELS.pop(next(iter(_MODELS)))
+        m = _MODELS[xml] = mujoco.MjModel.from_xml_string(xml)
+    return copy.copy(m)
+
+
+def _coef(tire: TireParams) -> np.ndarray:
+    """``coef_vector(tire)`` (a copy), computed once per tyre object (the shipped files' are cached objects)."""
+    c = _COEFS.get(id(tire))
+    if c is None or c[0] is not tire:
+        if len(_COEFS) >= 64:
+            _COEFS.clear()
+        c = _COEFS[id(tire)] = (tire, coef_vector(tire))
+    return c[1].copy()
+
+
 def _one(a, dtype=float):
     return np.ascontiguousarray(np.asarray(a, dtype=dtype)[None])
 
@@ -92,7 +120,7 @@ class Vehicle:
         self.axle_names = [a.name for a in axles]
         self.axle_unit = [a.unit for a in axles]
         self.tires: list[TireParams] = [tire or load_tire(a.tire_file, self.p.folder) for a in axles]
-        self.model = mujoco.MjModel.from_xml_string(generate(self.p))
+        self.model = compiled_model(generate(self.p))
         self.model.opt.timestep = timestep_s
         self.data = mujoco.MjData(self.model)
         self.liquid = liquid
@@ -149,7 +177,7 @@ class Vehicle:
             ix[f][0] = v
         self.index = ix
         # tyre coefficients per axle, the unloaded radius from Table 5.5's loaded radius at the nominal load
-        coef = np.array([coef_vector(t) for t in self.tires])
+        coef = np.array([_coef(t) for t in self.tires])
         for k, a in enumerate(axles):
             kz = coef[k, C.VERTICAL_STIFFNESS] * coef[k, C.LCZ]
             coef[k, C.UNLOADED_RADIUS] = a.loaded_tire_radius_m + coef[k, C.FNOMIN] * coef[k, C.LFZO] / kz
