@@ -27,10 +27,8 @@ settling ends only that slot's run (``simulate`` ends the settling of all).
 
 from __future__ import annotations
 
-import sys
 import time
 from collections import defaultdict
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -41,9 +39,6 @@ from .engine import (HOLD_TAU_S, RECORD_EVERY_S, SETTLE_DAMPING_FACTOR, Deadline
                      trailer_roll_plane)
 from .steppers import SlotStepper
 
-#: queued runs whose vehicles are built ahead, in a thread, while the slots step (0: each when its slot frees)
-PREFETCH = 2
-SWITCH_S = 2e-4  # the interpreter's thread switch interval while builds run beside the stepping
 
 
 def run_batch(scns, nthread: int = 0, progress=None, slots: int | None = None, on_result=None,
@@ -143,41 +138,14 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
     tyres = {}  # run -> its static tyre load against FZMAX (results.static_tyre_metrics), kept to its row
     deadlines = {}  # run -> its Deadline (timeouts)
 
-    # the next queued runs' vehicles are built in a thread while the slots step (the stepping releases the
-    # GIL, native.steps_parallel): a build is Python (MJCF, model copy, statics, reset) during which the
-    # stepping's other core would idle. run -> the Future of its built(); the results are those of a build
-    # in this thread (a build reads only its scenario and the process caches)
-    ahead = {}
-    pool = ThreadPoolExecutor(1, thread_name_prefix="tankmj-build") if PREFETCH and nrun > nslot else None
-    switch = sys.getswitchinterval()
-    if pool is not None:  # a step call's return waits for the GIL up to this (5 ms by default) while a build runs
-        sys.setswitchinterval(min(switch, SWITCH_S))
-
-    def built(j):
-        t0 = time.monotonic()
+    def prepare(j):
+        if timeouts is not None and timeouts[j] is not None:
+            deadlines[j] = Deadline(timeouts[j])
         sc = scns[j]
         v, tb, _ = build(sc, progress=progress)
         v.reset(sc.speed_m_s)
-        return v, tb, inputs_of(sc, v.p), static_tyre_metrics(v), time.monotonic() - t0
-
-    def prepare(j):
-        t0 = time.monotonic()
-        f = ahead.pop(j, None)
-        v, tb, inp, ty, build_s = built(j) if f is None else f.result()
-        if timeouts is not None and timeouts[j] is not None:
-            # from when it is given a slot, its build's own time included (as when built here and now)
-            deadlines[j] = Deadline(timeouts[j], start=min(t0, time.monotonic() - build_s))
-        tyres[j] = ty
-        return v, tb, inp
-
-    def top_up():
-        """Builds under way for the next PREFETCH queued runs (``queue`` pops from its end)."""
-        if pool is not None and not state["stopped"]:
-            for j in reversed(queue[-PREFETCH:]):
-                if j not in ahead:
-                    ahead[j] = pool.submit(built, j)
-
-    state = {"stopped": False, "sim_steps": 0}
+        tyres[j] = static_tyre_metrics(v)
+        return v, tb, inputs_of(sc, v.p)
 
     first = [queue.pop() for _ in range(nslot)]
     prepared = [prepare(j) for j in first]
@@ -203,6 +171,7 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
     wake_at = np.full(nslot, -1, dtype=np.int64)  # a loaded slot's first step (-1: none waiting)
     due_at = np.full(nslot, np.inf)  # each slot's run's Deadline.at (time.monotonic(); inf: none)
     done_steps = 0
+    state = {"stopped": False, "sim_steps": 0}
     t_loop = time.perf_counter()
 
     def begin(s, j, v, tb, inp, fresh):
@@ -279,12 +248,10 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
                 return
             jn = queue.pop()
             begin(s, jn, *prepare(jn), fresh=False)
-            top_up()
 
     for s, (j, p) in enumerate(zip(first, prepared)):
         begin(s, j, *p, fresh=True)
     prepared = None
-    top_up()
     t_first = time.monotonic()
     while (run_of >= 0).any() and not state["stopped"]:
         if deadlines:  # the runs past their timeout (loaded slots included): one clock read per call
@@ -359,8 +326,5 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
         for s, st, msg in ends(stepper, due, lay, i_due, dt, n_own, wl, max_roll, min_speed, slot_scn):
             lift = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay) if st == "wheel_lift_off" else None
             finish(s, st, msg, lift, int(kslot[s]))
-    loop_s = time.perf_counter() - t_loop
-    if pool is not None:  # (stopped: the builds not taken are dropped; an exception leaves the pool to the gc)
-        pool.shutdown(wait=False, cancel_futures=True)
-        sys.setswitchinterval(switch)
-    return {"loop_s": loop_s, "sim_steps": state["sim_steps"], "stopped": state["stopped"], "batch_steps": stepper.steps}
+    return {"loop_s": time.perf_counter() - t_loop, "sim_steps": state["sim_steps"], "stopped": state["stopped"],
+            "batch_steps": stepper.steps}

@@ -190,11 +190,9 @@ def steps_serial(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, 
     return nf
 
 
-@njit(cache=True, parallel=True, nogil=True)
+@njit(cache=True, parallel=True)
 def steps_parallel(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken):
-    """:func:`steps_serial` in parallel over the simulations. It releases the GIL (the batch builds its next
-    runs' vehicles in a thread meanwhile, :func:`tankmj.sim.batch.run_slots`): the caller must not change
-    the arrays it steps until it returns."""
+    """:func:`steps_serial` in parallel over the simulations."""
     ns = st.shape[0]
     was = np.empty(ns, dtype=np.int8)
     for s in range(ns):
