@@ -138,11 +138,16 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
     tyres = {}  # run -> its static tyre load against FZMAX (results.static_tyre_metrics), kept to its row
     deadlines = {}  # run -> its Deadline (timeouts)
 
+    vehicles = {}  # the group's vehicle parameters, read once per file and tyre override (~1 ms a read)
+
     def prepare(j):
         if timeouts is not None and timeouts[j] is not None:
             deadlines[j] = Deadline(timeouts[j])
         sc = scns[j]
-        v, tb, _ = build(sc, progress=progress)
+        key = (str(sc.vehicle), sc.tire_file)
+        if key not in vehicles:
+            vehicles[key] = sc.load_vehicle()
+        v, tb, _ = build(sc, progress=progress, params=vehicles[key])
         v.reset(sc.speed_m_s)
         tyres[j] = static_tyre_metrics(v)
         return v, tb, inputs_of(sc, v.p)

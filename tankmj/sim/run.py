@@ -114,9 +114,10 @@ def _mtime(path):
         return None
 
 
-def build(scn: Scenario, progress=None, table=None):
-    """The vehicle for a scenario, with its cargo (liquid table or equivalent solid)."""
-    params = scn.load_vehicle()
+def build(scn: Scenario, progress=None, table=None, params=None):
+    """The vehicle for a scenario, with its cargo (liquid table or equivalent solid). ``params``: the
+    scenario's ``load_vehicle()`` when the caller has it (a batch's runs share one, read-only)."""
+    params = scn.load_vehicle() if params is None else params
     tank = scn.load_tank()
     if table is None:
         table = liquid_table(scn, tank, progress)
