@@ -113,10 +113,12 @@ class Stepper:
             tab = self.vehicles[0].tables if self._own else self.tables  # (a vehicle rebinds its own on a new liquid)
             self._rest = (self.index, self.params, self.inputs, self.state, tab, self.addr, self.dims, N.FUNCS,
                           N._BAD, self.steer, self.brake, self.col0, self.taken)
+            if self._steps is N.steps_parallel:  # it gathers the state itself, in its parallel loop
+                self._rest += self._gather_args()[3:]
             self._call = N.entry(self._steps, (int(n), *self._rest))
         nf = self._call(int(n), *self._rest)
         self.steps += int(n)
-        if self._gather is not None:
+        if self._gather is not None and self._steps is not N.steps_parallel:
             self._gather(*self._gather_args())
         if nf:
             new = (self.state["failed"] != 0) & (self.fail_step < 0)

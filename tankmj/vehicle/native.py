@@ -191,14 +191,18 @@ def steps_serial(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, 
 
 
 @njit(cache=True, parallel=True)
-def steps_parallel(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken):
-    """:func:`steps_serial` in parallel over the simulations."""
+def steps_parallel(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken, qpos, qvel, xpos, xquat,
+                   site_xpos, site_xmat, subtree_com, sensordata):
+    """:func:`steps_serial` in parallel over the simulations, each active one's state then gathered into the
+    (nsim, ...) arrays (:func:`gather`, in the same parallel loop: no serial copy after the call)."""
     ns = st.shape[0]
     was = np.empty(ns, dtype=np.int8)
     for s in range(ns):
         was[s] = st[s].failed
     for s in prange(ns):
         taken[s] = _steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
+        if st[s].active != 0:
+            _gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
     nf = 0
     for s in range(ns):
         nf += was[s] == 0 and st[s].failed != 0
@@ -206,22 +210,26 @@ def steps_parallel(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake
 
 
 @njit(cache=True)
+def _gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata):
+    a = addr[s]
+    mj = _views(a, dm)
+    nb = dm[1]
+    qpos[s] = mj.qpos[0]
+    qvel[s] = mj.qvel[0]
+    xpos[s] = carray(_f64_ptr(a[15]), (nb, 3))
+    xquat[s] = carray(_f64_ptr(a[16]), (nb, 4))
+    site_xpos[s] = mj.site_xpos[0]
+    site_xmat[s] = mj.site_xmat[0]
+    subtree_com[s] = mj.subtree_com[0]
+    sensordata[s] = mj.sensordata[0]
+
+
+@njit(cache=True)
 def gather(addr, dm, active, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata):
     """The active simulations' state fields into (nsim, ...) arrays (the records and end checks read them)."""
     for s in range(addr.shape[0]):
-        if active[s] == 0:
-            continue
-        a = addr[s]
-        mj = _views(a, dm)
-        nb = dm[1]
-        qpos[s] = mj.qpos[0]
-        qvel[s] = mj.qvel[0]
-        xpos[s] = carray(_f64_ptr(a[15]), (nb, 3))
-        xquat[s] = carray(_f64_ptr(a[16]), (nb, 4))
-        site_xpos[s] = mj.site_xpos[0]
-        site_xmat[s] = mj.site_xmat[0]
-        subtree_com[s] = mj.subtree_com[0]
-        sensordata[s] = mj.sensordata[0]
+        if active[s] != 0:
+            _gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
 
 
 #: what ``state.failed`` says (1: the kernel found a non-finite state; 2: MuJoCo's divergence counters rose)
