@@ -35,7 +35,7 @@ import numpy as np
 from ..vehicle import physics as P
 from ..errors import RunTimeout
 from ..vehicle.model import n_modes
-from .engine import (HOLD_TAU_S, RECORD_EVERY_S, SETTLE_DAMPING_FACTOR, Deadline, Recorder, ends, inputs_of,
+from .engine import (RECORD_EVERY_S, SETTLE_DAMPING_FACTOR, Deadline, Recorder, ends, hold_drives, inputs_of,
                      trailer_roll_plane)
 from .steppers import SlotStepper
 
@@ -170,6 +170,7 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
     info = [None] * nslot  # (table, inputs, static_state)
     D0 = stepper.params["damping"].copy()
     damping, drive = stepper.params["damping"], stepper.inputs["drive"]
+    drive_sides = np.asarray(lay.drive_sides, dtype=np.float64)
     stepper.set_schedule(ST, BR)  # rows rewritten in place as slots take runs
     event = np.full(nslot, -1, dtype=np.int64)  # the global step after which each slot is next looked at
     kslot = np.zeros(nslot, dtype=np.int64)  # records taken in each slot's current run
@@ -322,12 +323,8 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
         event[due] = g + np.minimum(every, np.maximum(n_own[due] - own[due], 1))
         h = due[hold[due]]
         if len(h):  # PI drive torque on the driven wheels, off while braking (100 Hz), as in simulate
-            ih = own[h] - 1
-            err = v_hold[h] - np.hypot(stepper.qvel[h, 0], stepper.qvel[h, 1])
-            on = BR[h, ih + 1] <= 0.0
-            e_int[h] = np.where(on, e_int[h] + err * every * dt, e_int[h])
-            tq = np.where(on, np.maximum(0.0, stepper.vehicle_mass[h] * lay.r0 * (err / HOLD_TAU_S + e_int[h] / HOLD_TAU_S**2 / 4)), 0.0)
-            drive[h] = np.where(lay.drive_sides, tq[:, None] / lay.drive_sides.sum(), 0.0)
+            hold_drives(h.astype(np.int64), every, dt, v_hold, e_int, BR[h, own[h]], stepper.qvel, stepper.vehicle_mass,
+                        float(lay.r0), drive_sides, drive)
         for s, st, msg in ends(stepper, due, lay, i_due, dt, n_own, wl, max_roll, min_speed, slot_scn):
             lift = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay) if st == "wheel_lift_off" else None
             finish(s, st, msg, lift, int(kslot[s]))

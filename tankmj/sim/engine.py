@@ -500,6 +500,13 @@ def hold_drive(s, every, dt, v_hold, e_int, brake, qvel, mass, r0, drive_sides, 
         drive[j] = drive_sides[j] * tq / n
 
 
+@njit(cache=True)
+def hold_drives(S, every, dt, v_hold, e_int, brake, qvel, mass, r0, drive_sides, drive):
+    """:func:`hold_drive` for the simulations ``S`` (``brake[i]``: simulation S[i]'s brake pressure now)."""
+    for i in range(S.shape[0]):
+        hold_drive(S[i], every, dt, v_hold, e_int, brake[i], qvel, mass, r0, drive_sides, drive[S[i]])
+
+
 @njit(cache=True, nogil=True)  # the GIL released: a run's log is written on a thread meanwhile
 def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken,
                  st_active, st_diag, st_liq, st_slosh, gathered, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata, bodies, sites_mat,
