@@ -1,11 +1,14 @@
 """Time-step convergence of the run metrics (issue 14: a larger default time step only where the peaks do
 not move). Prints one JSON object.
 
-    python benchmarks/timestep.py [--dt 0.5e-3 1e-3 2e-3 ...]   # ~1-2 minutes on 2 cores
+    python benchmarks/timestep.py [--dt 0.5e-3 1e-3 2e-3 ...] [--only NAME ...]   # ~4 minutes on 2 cores
 
-For each scenario below, each time step: the run's peak metrics (LTR, trailer DLF, trailer lateral
-acceleration and roll, liquid lateral shift, rearward amplification, braking: mean deceleration and
-stopping distance); the relative difference of each from the finest time step's value, and the largest
+Scenarios: six kineto-static ones, and the dynamic liquid (``liquid_model = "slosh"``; ``slosh/...``),
+one compartment and the three-compartment T3 (30/70/50 %, ``slosh_3c/...``, as benchmarks/step_cost.py).
+For each scenario, each time step: the run's peak metrics (LTR, trailer DLF, trailer lateral
+acceleration and roll, liquid shift lengthwise and sideways, the dynamic liquid's own part of it
+(slosh_cg_peak_m), rearward amplification (not in a one-sided steer: RWA_SIDE_G), braking: mean
+deceleration and stopping distance); the relative difference of each from the finest time step's value, and the largest
 over the metrics (a metric below a floor of its own scale is compared in absolute terms of that scale:
 a DLF or LTR on 1, a shift on 0.1 m, an acceleration on 0.1 g). Also the status and end time.
 
@@ -32,12 +35,30 @@ from tankmj.sim.run import run
 from tankmj.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ["thesis/case4_T3.toml", "thesis/case1_T5_steer1.0.toml", "thesis/case2_T5_brake30.toml",
-             "thesis/case3_T5_fill70_steer1.0.toml", "standard/lane_change.toml", "standard/braking_in_turn.toml"]
+SLOSH = ['liquid_model="slosh"']
+# three compartments (docs/examples/T3_three_compartments.toml, 30/70/50 %), as benchmarks/step_cost.py
+C3 = [f"tank={ROOT / 'docs/examples/T3_three_compartments.toml'}", "fill=[0.3, 0.7, 0.5]"]
+SCENARIOS = {  # name: (scenario file, overrides)
+    **{f: (f, []) for f in ["thesis/case4_T3.toml", "thesis/case1_T5_steer1.0.toml", "thesis/case2_T5_brake30.toml",
+                            "thesis/case3_T5_fill70_steer1.0.toml", "standard/lane_change.toml",
+                            "standard/braking_in_turn.toml"]},
+    # the dynamic liquid (docs/slosh.md "In the vehicle")
+    "slosh/case4_T3": ("thesis/case4_T3.toml", SLOSH),
+    "slosh/lane_change": ("standard/lane_change.toml", SLOSH),
+    "slosh/braking_in_turn": ("standard/braking_in_turn.toml", SLOSH),
+    "slosh/straight_braking": ("standard/straight_braking.toml", SLOSH),
+    "slosh_3c/straight_braking": ("standard/straight_braking.toml", [*C3, *SLOSH]),
+    "slosh_3c/lane_change": ("standard/lane_change.toml", [*C3, *SLOSH]),
+}
+# rwa (eqs. 5.1-5.3) takes the larger of the max and the min branch's ratio; in a one-sided steer (a
+# ramp-step) the min branch divides two round-off values (~1e-16 g; tests/test_report.py) and can be
+# anything (4.3 against 1.01 in case 4 with the dynamic liquid at 2 ms): not compared where the tractor's
+# lateral acceleration stays below this on one side
+RWA_SIDE_G = 1e-3
 METRICS = {  # name: scale below which the difference is taken in absolute terms of the scale
     "ltr_peak": 1.0, "ltr_trailer_peak": 1.0, "dlf_trailer_peak": 1.0, "dlf_trailer_min": 1.0,
     "ay_trailer_peak_g": 0.1, "ay_tractor_peak_g": 0.1, "roll_trailer_peak_deg": 1.0, "rwa": 1.0,
-    "liquid_shift_peak_m.1": 0.1, "mean_deceleration_g": 0.1, "stopping_distance_m": 1.0,
+    "liquid_shift_peak_m.0": 0.1, "liquid_shift_peak_m.1": 0.1, "slosh_cg_peak_m.0": 0.1, "slosh_cg_peak_m.1": 0.1, "mean_deceleration_g": 0.1, "stopping_distance_m": 1.0,
     "articulation_peak_deg": 1.0, "ltr_at_lift_off": 1.0, "ltr_trailer_at_lift_off": 1.0,
 }
 
@@ -69,18 +90,23 @@ def lift_off(r, trailer_axles) -> dict:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--dt", type=float, nargs="+", default=[0.5e-3, 1e-3, 2e-3, 2.5e-3])
+    ap.add_argument("--only", nargs="+", help="the scenarios (names of SCENARIOS) to run; default all")
     a = ap.parse_args()
     dts = sorted(a.dt)
     out = {"dt_s": dts, "scenarios": {}}
     worst = {dt: 0.0 for dt in dts}
-    for name in SCENARIOS:
+    for name in a.only or SCENARIOS:
+        file, over = SCENARIOS[name]
         res = {}
         for dt in dts:
-            scn = load_scenario(ROOT / "scenarios" / name, [f"timestep_s={dt}"])
+            scn = load_scenario(ROOT / "scenarios" / file, [*over, f"timestep_s={dt}"])
             axles = scn.load_vehicle().axles
             lay = WheelLayout([a.name for a in axles], [a.unit for a in axles])
             r = run(scn, records=True)
             r["metrics"] = {**(r["metrics"] or {}), **lift_off(r, lay.trailer_axles)}
+            ay = np.asarray(r["records"]["ay_tractor_g"], float)
+            if min(np.nanmax(ay), -np.nanmin(ay)) < RWA_SIDE_G:  # a one-sided steer: rwa is not compared
+                r["metrics"].pop("rwa", None)
             r.pop("records")
             res[dt] = r
         ref = res[dts[0]]["metrics"] or {}
@@ -99,6 +125,7 @@ def main():
             rows[dt] = {"status": res[dt]["status"], "simulated_s": res[dt]["simulated_s"], **lo,
                         "max_rel_diff": max(d.values()) if d else None,
                         "worst_metric": max(d, key=d.get) if d else None, "diff": d,
+                        "values": {k: _get(m, k) for k in d},
                         "us_per_step": res[dt]["timing"]["us_per_step"]}
             if d:
                 worst[dt] = max(worst[dt], max(d.values()))

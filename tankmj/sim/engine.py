@@ -12,8 +12,8 @@ engines share one definition and the per-step Python stays small.
 
 Step order: forces from the current kinematics, then ``mj_step2``
 (integrate), then ``mj_step1`` (position and velocity stages at the new
-state). The accelerometers are the previous step's (its ``mj_step2``'s); the kineto-static liquid's
-cg is set between ``mj_step2`` and ``mj_step1`` from the tank's, extrapolated one step
+state). The accelerometers are the previous step's (its ``mj_step2``'s); the liquid's
+cg (kineto-static, or the slosh modes advanced) is set between ``mj_step2`` and ``mj_step1`` from the tank's, extrapolated one step
 (:func:`tankmj.vehicle.physics.liquid_after_step`).
 """
 

@@ -30,8 +30,8 @@ from .params import Params, load_vehicle
 from .statics import static_loads
 from .tire import TireParams, load_tire
 
-#: 1: the kineto-static liquid's cg is updated between mj_step2 and mj_step1 from that step's accelerometer
-#: (physics.liquid_after_step), not in the forces two steps late
+#: 1: the liquid's cg (kineto-static, or the slosh modes) is updated between mj_step2 and mj_step1 from that
+#: step's accelerometer (physics.liquid_after_step), not in the forces two steps late
 LIQUID_AFTER_STEP = 1.0
 SPIN_EPS = 0.5  # rad/s, assumed: brake torque ramps from 0 to full over +-0.5 rad/s of wheel spin (no chatter at lock)
 
@@ -357,9 +357,8 @@ class Vehicle:
     def advance(self, n: int = 1) -> bool:
         """``n`` steps (:mod:`tankmj.vehicle.native`, the one definition of a step): the forces from the
         current kinematics, mj_step2 integrates, mj_step1 makes the position- and velocity-dependent fields
-        current at the new state; between the two the kineto-static liquid's cg is set from the accelerometer
-        mj_step2 computed (physics.liquid_after_step; the dynamic liquid reads the previous step's in the
-        forces). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
+        current at the new state; between the two the liquid's cg (and the slosh modes) is set from the
+        accelerometer mj_step2 computed (physics.liquid_after_step). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
         is no longer finite (then without stepping) or MuJoCo warned of a divergence (it resets the state when
         accelerations blow up and carries on with finite numbers: its warning counters are the only sign,
         DESIGN.md); a failed vehicle is not stepped again."""

@@ -101,7 +101,7 @@ def params_dtype(n_axles: int, n_wheels: int, n_modes: int = 2, n_tyres: int | N
     compartment's liquid mass for the reaction force (kg; 0: no reaction); sl_frac (i) that mass over the
     whole liquid's; sl_w (i) the mode's weight in the effective slope of the combined table (phi for one
     compartment). A padded record (sl_T = 0, all else 0) does nothing. liquid_after_step: 1 for the
-    kineto-static liquid updated after the integration (:func:`liquid_after_step`)."""
+    liquid (kineto-static or dynamic) updated after the integration (:func:`liquid_after_step`)."""
     f = np.float64
     n_t = n_wheels if n_tyres is None else int(n_tyres)
     return _dtype([("coef", f, (N_COEF, n_t)), ("k1", f, n_axles), ("k2", f, n_axles), ("damping", f, n_axles),
@@ -372,24 +372,58 @@ def slosh_advance(p, sl, fx, fy, fz):
     kineto-static slope s_ks = f_k / f_z, held over the step (exact transition ``sl_T``: unconditionally
     stable, energy-exact undamped); returns the effective slopes s_ks + sum_i w_i (s_i - s_ks) whose
     kineto-static state (of the combined table) is the liquid's now."""
-    ks0, ks1 = fx / fz, fy / fz
+    return slosh_step(p, sl, fx / fz, fy / fz, fx / fz, fy / fz)
+
+
+@njit(cache=True)
+def slosh_step(p, sl, h0, h1, k0, k1):
+    """:func:`slosh_advance` with the kineto-static slopes held over the step (h0, h1: x, y) apart from
+    those at its end (k0, k1), which the modes' deviation, acceleration and effective slopes are taken
+    about (:func:`liquid_after_step`: the held slopes at the step's middle, the end's at its end)."""
     d0 = d1 = 0.0
     for i in range(p.sl_w2.shape[0]):
         x = i % 2 == 0
-        ks = ks0 if x else ks1
+        hs, ks = (h0, k0) if x else (h1, k1)
         T = p.sl_T[i]
-        e, v = sl[i, SL_S] - ks, sl[i, SL_V]
+        e, v = sl[i, SL_S] - hs, sl[i, SL_V]
         e1 = T[0] * e + T[1] * v
         v1 = T[2] * e + T[3] * v
+        e1 += hs - ks  # the deviation from the end's slope
         sl[i, SL_S], sl[i, SL_V], sl[i, SL_KS] = ks + e1, v1, ks
         sl[i, SL_A] = -p.sl_c[i] * v1 - p.sl_w2[i] * e1
         sl[i, SL_D] = p.sl_phi[i] * p.sl_J[i] * e1 * p.sl_frac[i]
         sl[i, SL_E] = e1 * p.sl_frac[i]
         if x:
-            d0 += p.sl_w[i] * (sl[i, SL_S] - ks0)
+            d0 += p.sl_w[i] * (sl[i, SL_S] - k0)
         else:
-            d1 += p.sl_w[i] * (sl[i, SL_S] - ks1)
-    return ks0 + d0, ks1 + d1
+            d1 += p.sl_w[i] * (sl[i, SL_S] - k1)
+    return k0 + d0, k1 + d1
+
+
+@njit(cache=True)
+def _slosh_reaction(s, ix, p, x, mj):
+    """The modes' reaction on the rigidly carried liquid body (docs/slosh.md "In the vehicle"): a
+    compartment's cg accelerates relative to the tank by phi J s'' (tank frame): the tank pushes it with
+    m phi J s'', so the liquid body gets -m phi J s'' per mode (momentum is conserved: no force from
+    nowhere), at the height of the mode's equivalent mass; s'' from the state (``SL_A``)."""
+    b = ix.liquid_body
+    liq = x.liq
+    R = mj.site_xmat[s, ix.tank_site]
+    xfrc = mj.xfrc[s]
+    for i in range(p.sl_w2.shape[0]):
+        if p.sl_mass[i] <= 0.0:
+            continue
+        k = i % 2
+        F = -p.sl_mass[i] * p.sl_phi[i] * p.sl_J[i] * x.slosh[i, SL_A]
+        gx, gy, gz = F * R[k], F * R[3 + k], F * R[6 + k]  # column k of R: the tank's x or y axis
+        dz = p.sl_h[i] - liq[2]
+        rx, ry, rz = dz * R[2], dz * R[5], dz * R[8]  # from the cg to the mode's height, world frame
+        xfrc[b, 0] += gx
+        xfrc[b, 1] += gy
+        xfrc[b, 2] += gz
+        xfrc[b, 3] += ry * gz - rz * gy
+        xfrc[b, 4] += rz * gx - rx * gz
+        xfrc[b, 5] += rx * gy - ry * gx
 
 
 @njit(cache=True)
@@ -397,43 +431,32 @@ def _liquid(s, ix, p, x, mj, tab):
     adr = ix.accel
     sens = mj.sensordata[s]
     a0, a1, a2 = sens[adr], sens[adr + 1], sens[adr + 2]
-    if _after_step(p):  # this step's accelerometer, extrapolated to the next step's time (the one the cg serves)
+    after = p.liquid_after_step != 0.0
+    m0, m1, m2 = a0, a1, a2
+    if after:  # this step's accelerometer, extrapolated to the next step's time (the one the cg serves)
         ap = x.acc_prev
         if ap[2] != 0.0:  # 0: none yet (reset)
+            # the modes' held value: at the middle of the step they advance over (k dt to (k + 1) dt)
+            m0, m1, m2 = 1.5 * a0 - 0.5 * ap[0], 1.5 * a1 - 0.5 * ap[1], 1.5 * a2 - 0.5 * ap[2]
             a0, a1, a2 = 2.0 * a0 - ap[0], 2.0 * a1 - ap[1], 2.0 * a2 - ap[2]
         ap[0], ap[1], ap[2] = sens[adr], sens[adr + 1], sens[adr + 2]
-    if a2 <= MIN_BODY_FORCE_Z:  # -a must point down, clearly, to be a body force the table knows
+    if a2 <= MIN_BODY_FORCE_Z or m2 <= MIN_BODY_FORCE_Z:  # -a must point down, clearly, to be a body force the table knows
         return
     n_p, n_q = tab.n_p[s], tab.n_q[s]
     liq = x.liq
     fx, fy, fz = -a0, -a1, -a2
     dyn = p.slosh != 0.0
     if dyn:  # the slosh modes: the table's state at the modes' slopes
-        sp, sq = slosh_advance(p, x.slosh, fx, fy, fz)
+        if after:
+            sp, sq = slosh_step(p, x.slosh, m0 / m2, m1 / m2, a0 / a2, a1 / a2)
+        else:
+            sp, sq = slosh_advance(p, x.slosh, fx, fy, fz)
         fx, fy = sp * fz, sq * fz
     table_lookup(tab.P[s, :n_p], tab.Q[s, :n_q], tab.iP[s, :n_p - 1], tab.iQ[s, :n_q - 1], tab.coef[s], p.p_max,
                  p.q_max, p.sgn_p, p.sgn_q, p.p_shift, fx, fy, fz, liq)
     b = ix.liquid_body
-    if dyn:
-        # a compartment's cg accelerates relative to the tank by phi J s'' (tank frame): the tank pushes it
-        # with m phi J s'', so the rigidly carried liquid body gets -m phi J s'' per mode (momentum is
-        # conserved: no force from nowhere), at the height of the mode's equivalent mass
-        R = mj.site_xmat[s, ix.tank_site]
-        xfrc = mj.xfrc[s]
-        for i in range(p.sl_w2.shape[0]):
-            if p.sl_mass[i] <= 0.0:
-                continue
-            k = i % 2
-            F = -p.sl_mass[i] * p.sl_phi[i] * p.sl_J[i] * x.slosh[i, SL_A]
-            gx, gy, gz = F * R[k], F * R[3 + k], F * R[6 + k]  # column k of R: the tank's x or y axis
-            dz = p.sl_h[i] - liq[2]
-            rx, ry, rz = dz * R[2], dz * R[5], dz * R[8]  # from the cg to the mode's height, world frame
-            xfrc[b, 0] += gx
-            xfrc[b, 1] += gy
-            xfrc[b, 2] += gz
-            xfrc[b, 3] += ry * gz - rz * gy
-            xfrc[b, 4] += rz * gx - rx * gz
-            xfrc[b, 5] += rx * gy - ry * gx
+    if dyn and not after:  # the reaction in the forces of this step (after the step: in the next's forces)
+        _slosh_reaction(s, ix, p, x, mj)
     A = np.empty((3, 3))
     V = np.empty((3, 3))
     A[0, 0], A[1, 1], A[2, 2] = liq[3], liq[4], liq[5]
@@ -475,14 +498,12 @@ def _sim_forces(s, index, prm, inp, st, mj, tab):
     _suspension(s, ix, p, mj)
     _steering(s, ix, p, u, x, mj)
     _fifth_wheel(s, ix, p, mj)
-    if tab.use[s] != 0 and not _after_step(p):
-        _liquid(s, ix, p, x, mj, tab)
+    if tab.use[s] != 0:
+        if p.liquid_after_step == 0.0:
+            _liquid(s, ix, p, x, mj, tab)
+        elif p.slosh != 0.0:  # the modes' reaction, from the state liquid_after_step left
+            _slosh_reaction(s, ix, p, x, mj)
     return True
-
-
-@njit(cache=True)
-def _after_step(p):
-    return p.liquid_after_step != 0.0 and p.slosh == 0.0
 
 
 @njit(cache=True)
@@ -494,8 +515,13 @@ def liquid_after_step(s, ix, p, x, mj, tab):
     In the forces (the old way) the cg a step's dynamics used was from the accelerometer two steps before
     (the previous step's sensor, and ``mj_step1``'s mass matrix from before the write): a lag of 2 dt that
     moved the braking runs by ~0.25 % per ms of time step (docs/vehicle.md "Time step"). The dynamic
-    liquid (``slosh``) stays in the forces (its mode reaction is a force of the step)."""
-    if tab.use[s] != 0 and _after_step(p):
+    liquid (``slosh``) too: its modes advance here over the step just integrated (k dt to (k + 1) dt), the
+    kineto-static slope they oscillate about held at the step's middle (1.5 a_k - 0.5 a_(k-1)), and the
+    effective slopes are taken at the new state's (2 a_k - a_(k-1)); the modes' reaction, a force, is
+    applied by the next step's :func:`_sim_forces` from the modes' acceleration at the new state. In the
+    forces, the modes were driven by the accelerometer 1.5 dt late and their cg served the dynamics one
+    step later still: 0.7 % at 2 ms in braking in a turn (0.16 % now)."""
+    if tab.use[s] != 0 and p.liquid_after_step != 0.0:
         _liquid(s, ix, p, x, mj, tab)
 
 
