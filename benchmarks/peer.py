@@ -6,8 +6,8 @@
 Both sides run in this one process, in interleaved rounds:
 
 * tankmj: the thesis case 4 run ``scenarios/thesis/case4_T3.toml`` (five-axle tractor-semitrailer,
-  T3 tank at 50 % liquid fill, 80 km/h, 0.5 deg ramp-step steer, 10 psi braking at 4 s, 12 s), 1 ms
-  steps, the 2 s settling simulated too (14000 steps). One warm-up run first (numba JIT compile and
+  T3 tank at 50 % liquid fill, 80 km/h, 0.5 deg ramp-step steer, 10 psi braking at 4 s, 12 s), the
+  scenario's 2 ms steps (1 ms before the default changed), the 2 s settling simulated too (7000 steps). One warm-up run first (numba JIT compile and
   caches), then ``run(scn, out=None)`` and ``run(scn, out=<tmp>/b.mcap)``.
 * peer: the CommonRoad multi-body car model (``vehiclemodels.vehicle_dynamics_mb``, 29 states, BMW
   320i parameters ``parameters_vehicle2``, initial state from ``init_mb``) integrated with scipy's
@@ -215,7 +215,7 @@ def main():
         "peer_nfev_lsoda": ls.get("nfev"),
         "peer_nfev_odeint": od.get("nfev"),
         "peer_model": "CommonRoad vehicle_dynamics_mb (29 states, one rigid car)",
-        "tankmj_model": "five-axle tractor-semitrailer, 31 DoF, liquid cargo, 1 ms steps",
+        "tankmj_model": f"five-axle tractor-semitrailer, 31 DoF, liquid cargo, {tk['timestep_s'] * 1e3:g} ms steps",
         "tankmj_timestep_s": tk["timestep_s"],
         "tankmj_steps": tk["steps"],
         "tankmj_simulated_s": tk["sim_total_s"],

@@ -90,7 +90,7 @@ def test_thesis_case_values():
 
 def test_defaults(tmp_path):
     s = load_scenario(write(tmp_path, BASE))
-    assert (s.vehicle, s.density_kg_m3, s.cargo, s.timestep_s, s.settle_s) == ("thesis", 1384.7, "liquid", 1e-3, 2.0)
+    assert (s.vehicle, s.density_kg_m3, s.cargo, s.timestep_s, s.settle_s) == ("thesis", 1384.7, "liquid", 2e-3, 2.0)
     assert (s.end.wheel_lift_off, s.end.max_roll_deg, s.end.min_speed_kmh) == (True, 30.0, 1.0)
     assert s.end.max_roll_rad == pytest.approx(math.radians(30))
     assert isinstance(s.steer, Zero) and isinstance(s.brake, Zero)

@@ -14,7 +14,7 @@ A scenario is a TOML file::
     cargo = "liquid"              # "liquid" | "solid" (same mass, static cg and inertia)
     speed_kmh = 80                # initial speed, 0..150
     duration_s = 12               # run time after settling, (0, 600]
-    timestep_s = 1e-3             # [1e-4, 1e-2] (default 1e-3)
+    timestep_s = 2e-3             # [1e-4, 1e-2] (default 2e-3: benchmarks/timestep.py, docs/vehicle.md "Time step")
     settle_s = 2.0                # settling on the springs before the inputs start (default 2)
     liquid_model = "kineto_static"  # or "slosh": the kineto-static liquid plus its first lateral and
                                   # longitudinal slosh modes, a pair per compartment of a tank with
@@ -87,7 +87,7 @@ DEFAULTS = {
     "vehicle": THESIS_VEHICLE,
     "tire_file": "",
     "cargo": "liquid",
-    "timestep_s": 1e-3,
+    "timestep_s": 2e-3,  # every peak of benchmarks/timestep.py within 0.32 % of 0.5 ms (docs/vehicle.md "Time step")
     "settle_s": 2.0,
     "hold_speed": False,
     "liquid_model": "kineto_static",

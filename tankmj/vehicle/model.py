@@ -81,7 +81,7 @@ def _one(a, dtype=float):
 class Vehicle:
     """The tractor-semitrailer in MuJoCo with computed tyre, suspension, steering and liquid forces."""
 
-    def __init__(self, params: Params | None = None, *, liquid=None, timestep_s=1e-3, relax: bool | None = None,
+    def __init__(self, params: Params | None = None, *, liquid=None, timestep_s=2e-3, relax: bool | None = None,
                  tire_file: str | None = None, tire: TireParams | None = None):
         """``tire_file`` puts every axle on that .tir file (a scenario's ``tire_file``); ``tire`` on that
         :class:`TireParams` (e.g. a modified copy, for tests and studies)."""
