@@ -25,7 +25,7 @@ def test_committed_file_is_generated():
 
 def test_loads_and_steps(model):
     d = mujoco.MjData(model)
-    for _ in range(200):
+    for _ in range(round(0.2 / model.opt.timestep)):  # 0.2 s at the file's step
         mujoco.mj_step(model, d)
     assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
     # no tyre contact in MuJoCo: with no computed forces the vehicle falls freely

@@ -92,7 +92,8 @@ def test_each_compartments_modes_ring_free_at_their_frequency_and_keep_their_ene
     veh, _, _ = build(load_scenario(LANE, [*C3, SLOSH, "slosh_damping_ratio=0.0"]))
     prm, w = veh.params, np.sqrt(veh.params["sl_w2"][0])
     assert len(set(np.round(w, 6))) == 6  # six different frequencies
-    dt, n = 1e-3, 30000
+    dt = float(prm["dt"][0])  # sl_T is the vehicle's step's transition
+    n = round(30.0 / dt)
     for i in range(6):
         sl = np.zeros((6, P.SL_N))
         sl[i, P.SL_S] = 0.05

@@ -130,17 +130,18 @@ def test_free_oscillation_of_a_held_tank_rings_at_the_lateral_frequency():
     veh.index["relax"] = 0  # a parked tyre: slips from the instantaneous velocities (relaxation freezes at v = 0)
     veh.reset(0.0)
     veh.inputs["brake_p"] = 5e4
-    for _ in range(2000):
+    dt = veh.model.opt.timestep
+    for _ in range(round(2.0 / dt)):
         veh.step()
     veh.state["slosh"][0] = 0.0
     veh.state["slosh"][0, 1, P.SL_S] = 0.05  # released from a tilted surface
-    n = 30000
+    n = round(30.0 / dt)
     e = np.empty(n)
     for i in range(n):
         veh.step()
         e[i] = veh.state["slosh"][0, 1, P.SL_S] - veh.state["slosh"][0, 1, P.SL_KS]
     X = np.abs(np.fft.rfft((e - e.mean()) * np.hanning(n), 16 * n))
-    f = np.fft.rfftfreq(16 * n, 1e-3)
+    f = np.fft.rfftfreq(16 * n, dt)
     band = (f > 0.05) & (f < 3.0)
     peak = f[band][np.argmax(X[band])]
     assert peak == pytest.approx(veh.slosh.frequency_hz[1], rel=0.03)

@@ -17,9 +17,9 @@ from tankmj.sweep.job import backstop_s
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = ROOT / "scenarios" / "thesis" / "case4_T3.toml"
-# r0001 simulates 200 s (> 6 s of wall time on this machine, ~30 simulated s per wall s): it cannot finish
-# within the 1-2 s timeouts below, while r0000 and r0002 (0.5 s simulated) take ~0.03 s each
-LONG_S = 200
+# r0001 simulates 400 s (> 6 s of wall time on this machine, ~60 simulated s per wall s at 2 ms; 200 s at
+# 1 ms): it cannot finish within the 1-2 s timeouts below, while r0000 and r0002 (0.5 s simulated) take ~0.03 s each
+LONG_S = 400
 SWEEP = f'base = "{BASE.as_posix()}"\n[set]\nsettle_s = 0.2\ncargo = "solid"\nhold_speed = true\nbrake = {{kind = "none"}}\n[axes]\nduration_s = [0.3, {LONG_S}, 0.4]\n'
 
 
@@ -115,7 +115,8 @@ def test_deadline_is_checked_while_settling(warm):
     from tankmj.sim.engine import Deadline
     from tankmj.sim.scenario import load_scenario
 
-    scn = load_scenario(BASE, ["duration_s=0.3", "settle_s=60", "cargo=solid"])
+    # 1 ms: the longest settling allowed (60 s) must outlast the 0.5 s deadline; at 2 ms it takes ~0.45 s
+    scn = load_scenario(BASE, ["duration_s=0.3", "settle_s=60", "cargo=solid", "timestep_s=1e-3"])
     t = time.perf_counter()
     with pytest.raises(RunTimeout, match="within 0.5 s of wall time.*stopped while settling") as e:
         run_mod.run(scn, deadline=Deadline(0.5))

@@ -105,7 +105,7 @@ def test_the_vehicle_starts_at_its_printed_ride_heights():
     v = Vehicle()
     v.set_cargo(33107.0, [0.0, 0.0, 0.587], [11000.0, 6e5, 6e5, 0.0, 0.0, 0.0])
     v.reset(U)
-    for _ in range(3000):
+    for _ in range(round(3.0 / v.model.opt.timestep)):  # 3 s (the sum still rings by ~1 % then: read at 3 s)
         v.step()
     q = v.data.qpos
     assert np.abs(q[v.index["bounce_q"][0]]).max() < 0.005
