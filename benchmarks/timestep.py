@@ -3,14 +3,16 @@ not move). Prints one JSON object.
 
     python benchmarks/timestep.py [--dt 0.5e-3 1e-3 2e-3 ...] [--only NAME ...]   # ~4 minutes on 2 cores
 
-Scenarios: six kineto-static ones, and the dynamic liquid (``liquid_model = "slosh"``; ``slosh/...``),
+Scenarios: eight kineto-static ones, and the dynamic liquid (``liquid_model = "slosh"``; ``slosh/...``),
 one compartment and the three-compartment T3 (30/70/50 %, ``slosh_3c/...``, as benchmarks/step_cost.py).
 For each scenario, each time step: the run's peak metrics (LTR, trailer DLF, trailer lateral
 acceleration and roll, liquid shift lengthwise and sideways, the dynamic liquid's own part of it
-(slosh_cg_peak_m), rearward amplification (not in a one-sided steer: RWA_SIDE_G), braking: mean
-deceleration and stopping distance); the relative difference of each from the finest time step's value, and the largest
+(slosh_cg_peak_m), the liquid's roll and pitch moments, rearward amplification (not in a one-sided
+steer: RWA_SIDE_G), the rollover threshold, braking: mean deceleration, end speed, the rear axle's least
+load ratio, the trailer's deviation from its circle); the relative difference of each from the finest time step's value, and the largest
 over the metrics (a metric below a floor of its own scale is compared in absolute terms of that scale:
-a DLF or LTR on 1, a shift on 0.1 m, an acceleration on 0.1 g). Also the status and end time.
+a DLF or LTR on 1, a shift on 0.1 m, an acceleration on 0.1 g, a speed on 10 km/h, a moment on 100 kN m;
+METRICS). Also the status and end time.
 
 A run that ends at a wheel lift-off ends at the first 100 Hz record after it, and its peaks are read up
 to that record: the LTR rises steeply there (~8 per second in thesis case 2), so a peak read at the end
@@ -41,7 +43,8 @@ C3 = [f"tank={ROOT / 'docs/examples/T3_three_compartments.toml'}", "fill=[0.3, 0
 SCENARIOS = {  # name: (scenario file, overrides)
     **{f: (f, []) for f in ["thesis/case4_T3.toml", "thesis/case1_T5_steer1.0.toml", "thesis/case2_T5_brake30.toml",
                             "thesis/case3_T5_fill70_steer1.0.toml", "standard/lane_change.toml",
-                            "standard/braking_in_turn.toml"]},
+                            "standard/braking_in_turn.toml", "standard/straight_braking.toml",
+                            "standard/rollover_threshold.toml"]},
     # the dynamic liquid (docs/slosh.md "In the vehicle")
     "slosh/case4_T3": ("thesis/case4_T3.toml", SLOSH),
     "slosh/lane_change": ("standard/lane_change.toml", SLOSH),
@@ -58,8 +61,10 @@ RWA_SIDE_G = 1e-3
 METRICS = {  # name: scale below which the difference is taken in absolute terms of the scale
     "ltr_peak": 1.0, "ltr_trailer_peak": 1.0, "dlf_trailer_peak": 1.0, "dlf_trailer_min": 1.0,
     "ay_trailer_peak_g": 0.1, "ay_tractor_peak_g": 0.1, "roll_trailer_peak_deg": 1.0, "rwa": 1.0,
-    "liquid_shift_peak_m.0": 0.1, "liquid_shift_peak_m.1": 0.1, "slosh_cg_peak_m.0": 0.1, "slosh_cg_peak_m.1": 0.1, "mean_deceleration_g": 0.1, "stopping_distance_m": 1.0,
-    "articulation_peak_deg": 1.0, "ltr_at_lift_off": 1.0, "ltr_trailer_at_lift_off": 1.0,
+    "liquid_shift_peak_m.0": 0.1, "liquid_shift_peak_m.1": 0.1, "slosh_cg_peak_m.0": 0.1, "slosh_cg_peak_m.1": 0.1, "decel_mean_g": 0.1, "speed_end_kmh": 10.0,
+    "liquid_pitch_moment_peak_kNm": 100.0, "liquid_roll_moment_peak_kNm": 100.0, "axle_load_ratio_min.axle5": 1.0,
+    "lateral_deviation_m.trailer": 1.0,
+    "articulation_peak_deg": 1.0, "rollover_threshold_g": 0.1, "rollover_ay_peak_g": 0.1, "ltr_at_lift_off": 1.0, "ltr_trailer_at_lift_off": 1.0,
 }
 
 
@@ -68,6 +73,8 @@ def _get(m, key):
     v = m.get(k)
     if i and isinstance(v, list):
         v = v[int(i)]
+    elif i and isinstance(v, dict):
+        v = v.get(i)
     return v if isinstance(v, (int, float)) and not isinstance(v, bool) else None
 
 

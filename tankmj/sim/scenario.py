@@ -87,7 +87,7 @@ DEFAULTS = {
     "vehicle": THESIS_VEHICLE,
     "tire_file": "",
     "cargo": "liquid",
-    "timestep_s": 2e-3,  # every peak of benchmarks/timestep.py within 0.32 % of 0.5 ms (docs/vehicle.md "Time step")
+    "timestep_s": 2e-3,  # every peak of benchmarks/timestep.py within 0.4 % of 0.5 ms (docs/vehicle.md "Time step")
     "settle_s": 2.0,
     "hold_speed": False,
     "liquid_model": "kineto_static",
