@@ -31,8 +31,8 @@ from .params import Params, load_vehicle
 from .statics import static_loads
 from .tire import TireParams, load_tire
 
-#: 1: the kineto-static liquid's cg is updated between mj_step2 and mj_step1 from that step's accelerometer
-#: (physics.liquid_after_step), not in the forces two steps late
+#: 1: the liquid's cg (kineto-static, or the slosh modes) is updated between mj_step2 and mj_step1 from that
+#: step's accelerometer (physics.liquid_after_step), not in the forces two steps late
 LIQUID_AFTER_STEP = 1.0
 SPIN_EPS = 0.5  # rad/s, assumed: brake torque ramps from 0 to full over +-0.5 rad/s of wheel spin (no chatter at lock)
 
@@ -109,7 +109,7 @@ def _one(a, dtype=float):
 class Vehicle:
     """The tractor-semitrailer in MuJoCo with computed tyre, suspension, steering and liquid forces."""
 
-    def __init__(self, params: Params | None = None, *, liquid=None, timestep_s=1e-3, relax: bool | None = None,
+    def __init__(self, params: Params | None = None, *, liquid=None, timestep_s=2e-3, relax: bool | None = None,
                  tire_file: str | None = None, tire: TireParams | None = None):
         """``tire_file`` puts every axle on that .tir file (a scenario's ``tire_file``); ``tire`` on that
         :class:`TireParams` (e.g. a modified copy, for tests and studies)."""
@@ -385,9 +385,8 @@ class Vehicle:
     def advance(self, n: int = 1) -> bool:
         """``n`` steps (:mod:`tankmj.vehicle.native`, the one definition of a step): the forces from the
         current kinematics, mj_step2 integrates, mj_step1 makes the position- and velocity-dependent fields
-        current at the new state; between the two the kineto-static liquid's cg is set from the accelerometer
-        mj_step2 computed (physics.liquid_after_step; the dynamic liquid reads the previous step's in the
-        forces). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
+        current at the new state; between the two the liquid's cg (and the slosh modes) is set from the
+        accelerometer mj_step2 computed (physics.liquid_after_step). ``reset`` leaves everything current. False, and the run's ``failure`` said, when the state
         is no longer finite (then without stepping) or MuJoCo warned of a divergence (it resets the state when
         accelerations blow up and carries on with finite numbers: its warning counters are the only sign,
         DESIGN.md); a failed vehicle is not stepped again."""
