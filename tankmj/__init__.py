@@ -5,10 +5,24 @@ import os as _os
 # numba's cache=True writes next to the module (in an installed package: site-packages, where a stale
 # cache survives reinstalls and can shadow an editable install; DESIGN.md). Point it at the user's cache
 # before numba is first imported, unless the user chose a folder. (numba reads it once, at its import.)
+# The folder is named by a hash of the package's sources: numba checks a cached function against its own
+# file only, so a compiled loop that inlines functions of another module (the native step calls the force
+# kernel) would otherwise outlive an edit or an upgrade of that module.
+def _source_key() -> str:
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.rglob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 if not _os.environ.get("NUMBA_CACHE_DIR"):
     from .paths import cache_dir as _cache_dir
 
-    _os.environ["NUMBA_CACHE_DIR"] = str(_cache_dir("numba"))
+    _os.environ["NUMBA_CACHE_DIR"] = str(_cache_dir("numba") / _source_key())
 
 
 def _version() -> str:
