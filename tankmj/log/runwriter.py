@@ -34,6 +34,7 @@ tank mesh once, and deriving the fields (``tankmj.sim.engine.derive``).
 
 from __future__ import annotations
 
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -49,6 +50,7 @@ STATIC_EVERY = 50  # /scene/static at 2 Hz
 WHEELS_EVERY = 10  # /scene/wheels at 10 Hz
 SURFACE_EVERY = 20  # /scene (free surface: a cut of the tank mesh) at 5 Hz
 LOG_CHUNK = 100  # records derived and written at a time (1 s of simulation)
+SWITCH_INTERVAL_S = 2e-4  # the interpreter's switch interval while a run's writer thread works (see on_record)
 
 
 class RunWriter:
@@ -127,6 +129,10 @@ class RunWriter:
             self.drain()
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(1, thread_name_prefix="tankmj-log")
+                # the run's thread, back from a compiled call, waits for the GIL while the writer holds it:
+                # up to the interpreter's switch interval (5 ms) each time; 0.2 ms while the writer runs
+                self._switch = sys.getswitchinterval()
+                sys.setswitchinterval(min(self._switch, SWITCH_INTERVAL_S))
             self._pending = self._pool.submit(self._write, rec, k)
             self._sent = k
 
@@ -149,6 +155,7 @@ class RunWriter:
             if self._pool is not None:
                 self._pool.shutdown(wait=True)
                 self._pool = None
+                sys.setswitchinterval(self._switch)
 
     def flush(self, rec, k):
         """Write records up to ``k`` now (after the chunk in flight)."""
