@@ -25,7 +25,8 @@ apart as ``peer_setup_s``). The timed runs go in ``--repeat`` interleaved rounds
 runs every tankmj and peer variant once) and each figure is the median over the rounds; the samples are
 printed too (this 2-core machine's speed wanders by tens of percent from run to run).
 ``ratio`` = tankmj_realtime_factor / peer_realtime_factor (medians); ``ratio_best`` is the same from the
-fastest round of each; the goal is ``ratio >= goal_ratio`` (2).
+fastest round of each; the goal is ``ratio >= goal_ratio`` (2); ``ratio_to_fastest_peer`` is the same against
+the peer's fastest configuration (LSODA here), issue 14's goal (``goal_fastest_met``).
 """
 
 from __future__ import annotations
@@ -211,6 +212,9 @@ def main():
         "ratio_best": tk["rtf_best"] / rk["rtf_best"] if rk.get("ok") else None,
         "goal_ratio": 2.0,
         "goal_met": bool(ratio is not None and ratio >= 2.0),
+        # issue 14's goal: twice the peer's fastest configuration (of RK45, LSODA, odeint)
+        "ratio_to_fastest_peer": tk["rtf"] / max(c["rtf"] for c in (rk, ls, od) if c.get("ok")),
+        "goal_fastest_met": bool(tk["rtf"] >= 2.0 * max(c["rtf"] for c in (rk, ls, od) if c.get("ok"))),
         "peer_nfev": rk.get("nfev"),
         "peer_nfev_lsoda": ls.get("nfev"),
         "peer_nfev_odeint": od.get("nfev"),
