@@ -265,7 +265,11 @@ def test_parked_vehicle_rings_at_the_coupled_roll_slosh_frequencies():
 
     from tankmj.vehicle.tire import default_tire
 
-    scn = load_scenario(LANE, ['liquid_model="slosh"', "slosh_damping_ratio=0.0", "speed_kmh=0", "hold_speed=false"])
+    # 1 ms: a parked tyre has no slip relaxation (below), and the standstill slip stiffness (the 0.5 m/s
+    # floor of the slip's denominator) then chatters at the 2 ms default: the settled modal slope rings at
+    # 0.1-0.2 (0.04 at 1 ms, 1e-8 at 0.5 ms) and round-off decides which mode the spectrum shows
+    scn = load_scenario(LANE, ['liquid_model="slosh"', "slosh_damping_ratio=0.0", "speed_kmh=0", "hold_speed=false",
+                               "timestep_s=1e-3"])
     veh, table, tank = build(scn)
     veh.index["relax"] = 0  # a parked tyre (as in the held-tank test)
     veh.reset(0.0)
