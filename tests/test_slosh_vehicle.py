@@ -265,27 +265,27 @@ def test_parked_vehicle_rings_at_the_coupled_roll_slosh_frequencies():
 
     from tankmj.vehicle.tire import default_tire
 
-    # 1 ms: a parked tyre has no slip relaxation (below), and the standstill slip stiffness (the 0.5 m/s
-    # floor of the slip's denominator) then chatters at the 2 ms default: the settled modal slope rings at
-    # 0.1-0.2 (0.04 at 1 ms, 1e-8 at 0.5 ms) and round-off decides which mode the spectrum shows
+    # 0.5 ms: a parked tyre has no slip relaxation (below), and the standstill slip stiffness (the 0.5 m/s
+    # floor of the slip's denominator) then chatters at larger steps: the settled modal slope rings at 0.1-0.2
+    # at the 2 ms default, 0.04 at 1 ms (enough to move the lower mode by ~4 % with round-off), 1e-8 at 0.5 ms
     scn = load_scenario(LANE, ['liquid_model="slosh"', "slosh_damping_ratio=0.0", "speed_kmh=0", "hold_speed=false",
-                               "timestep_s=1e-3"])
+                               "timestep_s=5e-4"])
     veh, table, tank = build(scn)
     veh.index["relax"] = 0  # a parked tyre (as in the held-tank test)
     veh.reset(0.0)
     bodies, liquid, I0_built = _reference_inputs(veh, table, tank, scn.fill)
     veh.inputs["brake_p"] = 5e4
-    for _ in range(3000):
+    dt = veh.model.opt.timestep
+    for _ in range(round(3.0 / dt)):  # 3 s settling
         veh.step()
     veh.state["slosh"][0] = 0.0
     veh.state["slosh"][0, 1, P.SL_S] = 0.05
     tr = veh.model.body("trailer").id
-    n = 60000
+    n = round(60.0 / dt)  # 60 s of ringing
     rec = np.empty((n, 2))
     for i in range(n):
         veh.step()
         rec[i] = (_roll_angle(veh.data.xmat[tr]), veh.state["slosh"][0, 1, P.SL_S] - veh.state["slosh"][0, 1, P.SL_KS])
-    dt = veh.model.opt.timestep
     f_roll, f_mode = _peaks(rec[:, 0], dt), _peaks(rec[:, 1], dt)
     np.testing.assert_allclose(f_roll, f_mode, rtol=0.005)  # one pair of modes in both signals
     kz = default_tire().vertical_stiffness
