@@ -38,7 +38,7 @@ def warm():
     from tankmj.sim.batch import run_batch
     from tankmj.sim.scenario import load_scenario
 
-    # with the speed hold, as the sweeps below: its compiled law (engine.hold_drives) loads at the first
+    # with the speed hold, as the sweeps below: its compiled law (engine.hold_drive) loads at the first
     # record of a holding run, inside that run's deadline
     scn = load_scenario(BASE, ["duration_s=0.05", "settle_s=0.01", "cargo=solid", "hold_speed=true"])
     run_mod.run(scn)

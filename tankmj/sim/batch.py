@@ -14,8 +14,8 @@ group's next queued run (:func:`run_slots`), so runs in one batch are at
 different times, each slot with its own step counter, inputs, settling phase
 and records. That loop is its own (``engine.simulate`` steps simulations in
 lockstep), but what it decides with is shared: the end conditions are
-``engine.ends``, the records ``engine.Recorder`` (filled by its own
-``take``), the speed hold the same law, and the metrics
+``engine.end_code``, a record ``engine.take_one`` into an ``engine.Recorder``,
+the speed hold ``engine.hold_drive``, and the metrics
 :func:`tankmj.sim.results.summarize`'s of the slot's records, which the
 slot's next run then overwrites (memory: slots x the longest run, not runs x
 duration). A run gives the serial engine's metrics to the last digit
@@ -35,9 +35,12 @@ import numpy as np
 from ..vehicle import physics as P
 from ..errors import RunTimeout
 from ..vehicle.model import n_modes
-from .engine import (RECORD_EVERY_S, SETTLE_DAMPING_FACTOR, Deadline, Recorder, ends, hold_drives, inputs_of,
-                     trailer_roll_plane)
+from .engine import RECORD_EVERY_S, SETTLE_DAMPING_FACTOR, Deadline, Recorder, end_messages, inputs_of, trailer_roll_plane
+from .slotloop import FAILED, LAST, SETTLED, SlotLoop
 from .steppers import SlotStepper
+
+#: records per slot per compiled call (0.5 s of a run's own time) without deadlines (with them: 0.1 s)
+CALL_RECORDS = 50
 
 
 
@@ -111,14 +114,16 @@ class _SlotRecords:
 def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=None, timeouts=None) -> dict:
     """Run scenarios of one group (one vehicle file, time step and settling time) on ``nslot`` batch slots;
     a slot whose run ends takes the next queued run. ``on_result(j, result)`` for each run as it ends (``j``:
-    its index in ``scns``). Returns {loop_s, sim_steps, stopped}.
+    its index in ``scns``). Returns {loop_s, sim_steps, stopped, batch_steps}.
 
     Each slot has its own step counter: it settles its run (``settle_s`` with the raised damping, zero
     inputs), then steps through the run's own inputs; every 10 ms of its own time it is recorded, its speed
-    hold updated and its end conditions checked (``engine.ends``: the one definition of the end
-    conditions, as in :func:`tankmj.sim.engine.simulate`); the metrics are
-    :func:`tankmj.sim.results.summarize`'s of the slot's records, which the next run then overwrites.
+    hold updated and its end conditions checked (:mod:`tankmj.sim.slotloop`, compiled, the slots in
+    parallel: up to ``CALL_RECORDS`` records of every slot per call); between calls Python takes a settled
+    run's static state, summarises an ended run (:func:`tankmj.sim.results.summarize` of the slot's
+    records, which the next run then overwrites) and loads the next queued run into its slot at once.
     Runs in one batch are therefore at different times; only the slots with a run are stepped.
+    ``batch_steps``: the sum over calls of the most steps a slot took in the call.
 
     ``timeouts`` (s per run, None: none): a run's :class:`tankmj.sim.engine.Deadline` starts when it is
     given a slot (before its vehicle is built) and is checked between the stepping calls (one
@@ -172,12 +177,11 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
     damping, drive = stepper.params["damping"], stepper.inputs["drive"]
     drive_sides = np.asarray(lay.drive_sides, dtype=np.float64)
     stepper.set_schedule(ST, BR)  # rows rewritten in place as slots take runs
-    event = np.full(nslot, -1, dtype=np.int64)  # the global step after which each slot is next looked at
     kslot = np.zeros(nslot, dtype=np.int64)  # records taken in each slot's current run
-    wake_at = np.full(nslot, -1, dtype=np.int64)  # a loaded slot's first step (-1: none waiting)
     due_at = np.full(nslot, np.inf)  # each slot's run's Deadline.at (time.monotonic(); inf: none)
+    loop = SlotLoop(stepper, recs.rec, own, kslot, n_own, hold, v_hold, e_int, drive_sides, wl, max_roll, min_speed)
     done_steps = 0
-    state = {"stopped": False, "sim_steps": 0}
+    state = {"stopped": False, "sim_steps": 0, "batch_steps": 0}
     t_loop = time.perf_counter()
 
     def begin(s, j, v, tb, inp, fresh):
@@ -186,7 +190,6 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
             D0[s] = stepper.params["damping"][s]
         sc = scns[j]
         run_of[s], slot_scn[s] = j, sc
-        own[s] = -n_settle
         n = len(inp["steer"])
         n_own[s] = n
         ST[s], BR[s] = 0.0, 0.0
@@ -198,27 +201,14 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
         info[s] = [tb, inp, None]
         kslot[s] = 0
         due_at[s] = deadlines[j].at if j in deadlines else np.inf
-        if fresh:
-            wake(s)
-        else:  # loaded, idle until the next global step that is a multiple of ``every`` (see below)
-            stepper.deactivate(s)
-            own[s], event[s] = -(1 << 60), -1
-            wake_at[s] = -(-(stepper.steps) // every) * every
-
-    def wake(s):
-        """The slot's run starts with the next step. Runs start at global steps that are multiples of
-        ``every``, so that every slot is recorded (and checked) at the same global steps, once per 10 ms, not a
-        few slots at every step: a new run waits up to every - 1 steps (idle, not stepped) for that."""
-        wake_at[s] = -1
+        # the run starts with the next call: its settling (zero inputs, raised damping), then its own inputs
         own[s] = -n_settle
-        stepper.start[s] = stepper.steps
+        stepper.start[s] = 0
         stepper.state["active"][s] = 1
         if n_settle:
             damping[s] = D0[s] * SETTLE_DAMPING_FACTOR
-            event[s] = stepper.steps + n_settle - 1  # the step after which the slot has settled (own index 0)
         else:
             info[s][2] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
-            event[s] = stepper.steps  # the run's first step (recorded)
 
     def finish(s, status, message, lift_state, k_n):
         j = run_of[s]
@@ -245,8 +235,6 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
         if on_result is not None:
             on_result(j, r)
         run_of[s], info[s], slot_scn[s] = -1, None, None
-        event[s] = -1
-        own[s] = -(1 << 60)  # an idle slot reads input column 0 (and is not stepped)
         stepper.deactivate(s)
         if queue and not state["stopped"]:
             if may_start is not None and not may_start():
@@ -259,74 +247,46 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
         begin(s, j, *p, fresh=True)
     prepared = None
     t_first = time.monotonic()
+    calls = 0
     while (run_of >= 0).any() and not state["stopped"]:
-        if deadlines:  # the runs past their timeout (loaded slots included): one clock read per call
+        if deadlines:  # the runs past their timeout: one clock read per call
             for s in np.flatnonzero((due_at < time.monotonic()) & (run_of >= 0)):
                 d = deadlines[run_of[s]]
-                settling = own[s] < 0 and wake_at[s] < 0
-                finish(s, "timeout", str(RunTimeout(d.limit_s, max(int(own[s]), 0) * dt, settling)), None, 0)
+                finish(s, "timeout", str(RunTimeout(d.limit_s, max(int(own[s]), 0) * dt, int(own[s]) < 0)), None, 0)
             if state["stopped"] or not (run_of >= 0).any():
                 break
-        if stepper.steps % every == 0:
-            for s in np.flatnonzero(wake_at == stepper.steps):
-                wake(s)
-        # the steps up to the next event of any slot (or the next wake-up) in one call; between events
-        # nothing is looked at, so this is the step-by-step loop's result
-        ev = event[event >= 0]
-        g_next = int(ev.min()) if len(ev) else stepper.steps
-        wk = wake_at[wake_at > stepper.steps]
-        if len(wk):
-            g_next = min(g_next, int(wk.min()) - 1)
-        n = max(g_next - stepper.steps + 1, 1)
-        if deadlines:  # the first call one step (where the kernels load: excused), then 0.1 s at most
-            n = 1 if stepper.steps == 0 else min(n, 10 * every)
-        stepper.advance(n, own + 1)
-        if stepper.steps == 1 and deadlines:  # the first step (the kernel loaded or compiled): not the runs'
+        # every slot on its own until it settles, ends, fails or has used the call's budget (slotloop):
+        # with deadlines the first call takes one step (where the kernels load: excused), then 0.1 s at most
+        if deadlines:
+            max_rec, max_steps = (1, 1) if calls == 0 else (10, 10 * every)
+        else:
+            max_rec, max_steps = CALL_RECORDS, max(n_settle, CALL_RECORDS * every)
+        state["batch_steps"] += loop.run(max_rec, max_steps, every)
+        calls += 1
+        if calls == 1 and deadlines:  # the first step (the kernel loaded or compiled): not the runs'
             excused = time.monotonic() - t_first
             for d in deadlines.values():
                 d.excuse(excused)
             due_at += excused
-        taken = stepper.taken
-        done_steps += int(taken[run_of >= 0].sum())
-        g = stepper.steps - 1  # the global index of the last step taken
-        own += np.where(run_of >= 0, taken, 0)
-        # a failed slot: not finite (the kernel), or MuJoCo's divergence counters rose (it reset the state)
-        for s in np.flatnonzero(stepper.failed & (run_of >= 0)):
-            i = int(own[s]) - 1
-            if i < 0 or info[s][2] is None:
-                finish(s, "diverged", f"diverged while settling (the first {slot_scn[s].settle_s:g} s): "
-                                      f"{stepper.failure(s)}", None, int(kslot[s]))
+        done_steps += int(loop.moved[run_of >= 0].sum())
+        for s in np.flatnonzero((loop.code != 0) & (run_of >= 0)).tolist():
+            c = int(loop.code[s])
+            if c == FAILED:  # not finite (the kernel), or MuJoCo's divergence counters rose (it reset the state)
+                stepper.fail_step[s] = n_settle + int(own[s])
+                if info[s][2] is None:
+                    finish(s, "diverged", f"diverged while settling (the first {slot_scn[s].settle_s:g} s): "
+                                          f"{stepper.failure(s)}", None, int(kslot[s]))
+                else:
+                    finish(s, "diverged", f"diverged: {stepper.failure(s)}", None, int(kslot[s]))
+            elif c == SETTLED:  # the run's inputs start with the next step
+                damping[s] = D0[s]
+                info[s][2] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
+            elif c == LAST:  # the last step not a record step (duration not a multiple of 10 ms): as simulate
+                finish(s, "completed", "", None, int(kslot[s]))
             else:
-                finish(s, "diverged", f"diverged: {stepper.failure(s)}", None, int(kslot[s]))
-        due = np.flatnonzero(event == g)
-        if not len(due):
-            continue
-        due = due[(event[due] == g) & (run_of[due] >= 0)]
-        settled = due[own[due] == 0]
-        for s in settled:  # the settling is over: the run's inputs start with the next step
-            damping[s] = D0[s]
-            info[s][2] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
-            kslot[s] = 0
-            event[s] = g + 1
-        due = due[own[due] > 0]
-        # a run whose last step is not a record step (duration not a multiple of 10 ms): it completes there,
-        # with the records it has, as simulate's loop ends after its last input
-        last = (own[due] >= n_own[due]) & ((own[due] - 1) % every != 0)
-        for s in due[last]:
-            finish(s, "completed", "", None, int(kslot[s]))
-        due = due[~last]
-        if not len(due):
-            continue
-        i_due = own[due] - 1  # the slots' own index of the step just taken (a multiple of ``every``)
-        recs.take(kslot[due], due, stepper)
-        kslot[due] += 1
-        event[due] = g + np.minimum(every, np.maximum(n_own[due] - own[due], 1))
-        h = due[hold[due]]
-        if len(h):  # PI drive torque on the driven wheels, off while braking (100 Hz), as in simulate
-            hold_drives(h.astype(np.int64), every, dt, v_hold, e_int, BR[h, own[h]], stepper.qvel, stepper.vehicle_mass,
-                        float(lay.r0), drive_sides, drive)
-        for s, st, msg in ends(stepper, due, lay, i_due, dt, n_own, wl, max_roll, min_speed, slot_scn):
-            lift = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay) if st == "wheel_lift_off" else None
-            finish(s, st, msg, lift, int(kslot[s]))
+                for _, st, msg in end_messages([s], [c], [int(loop.code_step[s])], dt, max_roll, slot_scn):
+                    lift = (trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
+                            if st == "wheel_lift_off" else None)
+                    finish(s, st, msg, lift, int(kslot[s]))
     return {"loop_s": time.perf_counter() - t_loop, "sim_steps": state["sim_steps"], "stopped": state["stopped"],
-            "batch_steps": stepper.steps}
+            "batch_steps": state["batch_steps"]}

@@ -156,24 +156,33 @@ def _take(ks, sims, qpos, qvel, xpos, xquat, site_xmat, site_xpos, sens, diag, l
           r_slosh, r_wheel_xpos, r_wheel_xquat):
     """Record ks[i] of simulation sims[i], for every i (one compiled call instead of a dozen numpy copies)."""
     for i in range(sims.shape[0]):
-        s, k = sims[i], ks[i]
-        r_qpos[k, s] = qpos[s]
-        r_qvel[k, s] = qvel[s]
-        for j in range(bodies.shape[0]):
-            r_xpos[k, s, j] = xpos[s, bodies[j]]
-            r_xquat[k, s, j] = xquat[s, bodies[j]]
-        for j in range(sites_mat.shape[0]):
-            r_site_mat[k, s, j] = site_xmat[s, sites_mat[j]]
-        for j in range(sites_pos.shape[0]):
-            r_site_pos[k, s, j] = site_xpos[s, sites_pos[j]]
-        r_sens[k, s] = sens[s]
-        r_diag[k, s] = diag[s]
-        r_liq[k, s] = liq[s]
-        r_slosh[k, s] = slosh[s]
-        if r_wheel_xpos.shape[2]:
-            for j in range(wheel_bodies.shape[0]):
-                r_wheel_xpos[k, s, j] = xpos[s, wheel_bodies[j]]
-                r_wheel_xquat[k, s, j] = xquat[s, wheel_bodies[j]]
+        take_one(ks[i], sims[i], qpos, qvel, xpos, xquat, site_xmat, site_xpos, sens, diag, liq, slosh, bodies,
+                 sites_mat, sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos, r_sens,
+                 r_diag, r_liq, r_slosh, r_wheel_xpos, r_wheel_xquat)
+
+
+@njit(cache=True)
+def take_one(k, s, qpos, qvel, xpos, xquat, site_xmat, site_xpos, sens, diag, liq, slosh, bodies, sites_mat,
+             sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos, r_sens, r_diag, r_liq,
+             r_slosh, r_wheel_xpos, r_wheel_xquat):
+    """Record ``k`` of simulation ``s``: the one definition of what a record holds."""
+    r_qpos[k, s] = qpos[s]
+    r_qvel[k, s] = qvel[s]
+    for j in range(bodies.shape[0]):
+        r_xpos[k, s, j] = xpos[s, bodies[j]]
+        r_xquat[k, s, j] = xquat[s, bodies[j]]
+    for j in range(sites_mat.shape[0]):
+        r_site_mat[k, s, j] = site_xmat[s, sites_mat[j]]
+    for j in range(sites_pos.shape[0]):
+        r_site_pos[k, s, j] = site_xpos[s, sites_pos[j]]
+    r_sens[k, s] = sens[s]
+    r_diag[k, s] = diag[s]
+    r_liq[k, s] = liq[s]
+    r_slosh[k, s] = slosh[s]
+    if r_wheel_xpos.shape[2]:
+        for j in range(wheel_bodies.shape[0]):
+            r_wheel_xpos[k, s, j] = xpos[s, wheel_bodies[j]]
+            r_wheel_xquat[k, s, j] = xquat[s, wheel_bodies[j]]
 
 
 def _rpy(q):
@@ -362,7 +371,7 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None, deadline: Dea
                 stepper.deactivate(s)
         if ended:
             act = np.flatnonzero(active)
-            for s, st, msg in _messages(act, loop.codes[act], loop.code_step[act], dt, max_roll, scns):
+            for s, st, msg in end_messages(act, loop.codes[act], loop.code_step[act], dt, max_roll, scns):
                 status[s], message[s] = st, msg
                 if st == "wheel_lift_off":
                     lift_state[s] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
@@ -380,24 +389,8 @@ def simulate(stepper, scns, inputs, progress=None, on_record=None, deadline: Dea
     return rec, status, message, static_state, lift_state, time.perf_counter() - t_loop, n_settle + steps
 
 
-def ends(stepper, S, lay, i, dt, n_own, wl, max_roll, min_speed, scns) -> list:
-    """[(simulation, status, message)] of the simulations ``S`` that end after their own step ``i`` (arrays);
-    the first condition that holds names the status: the last input (``completed``), a wheel off the
-    ground (``wheel_lift_off``, where the scenario ends there), the tractor's or trailer's roll past the
-    limit (``rolled_over``), the speed below the end speed (``stopped``). The one definition of the end
-    conditions (single runs and batch slots), compiled (:func:`_end_codes`)."""
-    S = np.asarray(S, dtype=np.int64)
-    if not len(S):
-        return []
-    i = np.asarray(i, dtype=np.int64)
-    code = _end_codes(S, i, n_own, wl, max_roll, min_speed, stepper.state["diag"], stepper.qpos, stepper.qvel,
-                      stepper.xquat, lay.trailer)
-    k = np.flatnonzero(code)
-    return _messages(S[k], code[k], i[k], dt, max_roll, scns)
-
-
-def _messages(S, codes, i, dt, max_roll, scns) -> list:
-    """[(simulation, status, message)] of the end codes (:func:`_end_codes`) ``codes`` of simulations ``S``
+def end_messages(S, codes, i, dt, max_roll, scns) -> list:
+    """[(simulation, status, message)] of the end codes (:func:`end_code`) ``codes`` of simulations ``S``
     after their own step ``i`` (0: goes on, left out)."""
     out = []
     for s, c, st in zip(np.asarray(S).tolist(), np.asarray(codes).tolist(), np.asarray(i).tolist()):
@@ -422,20 +415,20 @@ def _roll_of(q):
 
 
 @njit(cache=True)
-def _end_codes(S, i, n_own, wl, max_roll, min_speed, diag, qpos, qvel, xquat, trailer):
-    """Per simulation of ``S``: 0 (goes on), 1 completed, 2 wheel lift-off, 3 rolled over, 4 stopped."""
-    code = np.zeros(len(S), dtype=np.int64)
-    for k in range(len(S)):
-        s = S[k]
-        if i[k] + 1 >= n_own[s]:
-            code[k] = 1
-        elif wl[s] and diag[s, 0].min() <= 0.0:
-            code[k] = 2
-        elif max(abs(_roll_of(qpos[s, 3:7])), abs(_roll_of(xquat[s, trailer]))) > max_roll[s]:
-            code[k] = 3
-        elif math.hypot(qvel[s, 0], qvel[s, 1]) < min_speed[s]:
-            code[k] = 4
-    return code
+def end_code(s, i, n_own, wl, max_roll, min_speed, diag, qpos, qvel, xquat, trailer):
+    """Simulation ``s`` after its own step ``i``: 0 (goes on), 1 completed (its last input), 2 wheel
+    lift-off (where the scenario ends there), 3 rolled over (the tractor's or the trailer's roll past the
+    limit), 4 stopped (the speed below the end speed): the first that holds. The one definition of the end
+    conditions, for single runs (:func:`_record_loop`) and batch slots (:mod:`tankmj.sim.slotloop`)."""
+    if i + 1 >= n_own[s]:
+        return 1
+    if wl[s] and diag[s, 0].min() <= 0.0:
+        return 2
+    if max(abs(_roll_of(qpos[s, 3:7])), abs(_roll_of(xquat[s, trailer]))) > max_roll[s]:
+        return 3
+    if math.hypot(qvel[s, 0], qvel[s, 1]) < min_speed[s]:
+        return 4
+    return 0
 
 
 #: records per compiled call of a run's loop (0.1 s of simulated time at 100 Hz): the deadline, the log's
@@ -500,13 +493,6 @@ def hold_drive(s, every, dt, v_hold, e_int, brake, qvel, mass, r0, drive_sides, 
         drive[j] = drive_sides[j] * tq / n
 
 
-@njit(cache=True)
-def hold_drives(S, every, dt, v_hold, e_int, brake, qvel, mass, r0, drive_sides, drive):
-    """:func:`hold_drive` for the simulations ``S`` (``brake[i]``: simulation S[i]'s brake pressure now)."""
-    for i in range(S.shape[0]):
-        hold_drive(S[i], every, dt, v_hold, e_int, brake[i], qvel, mass, r0, drive_sides, drive[S[i]])
-
-
 @njit(cache=True, nogil=True)  # the GIL released: a run's log is written on a thread meanwhile
 def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken,
                  st_active, st_diag, st_liq, st_slosh, gathered, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata, bodies, sites_mat,
@@ -515,14 +501,12 @@ def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, f
                  brake_run, n_own, wl, max_roll, min_speed, trailer, codes, code_step, out):
     """The loop of :func:`simulate` from step ``i``: the steps up to each record step (a multiple of
     ``every``, or the run's last step; :func:`tankmj.vehicle.native.steps_serial`), at a record step the
-    record ``k`` of every simulation (:func:`_take`), the speed hold's drive torque (PI on the driven wheels,
-    off while braking) and the end conditions (:func:`_end_codes`) of the active ones. Stops after ``kmax``
+    record ``k`` of every simulation (:func:`take_one`), the speed hold's drive torque (PI on the driven wheels,
+    off while braking) and the end conditions (:func:`end_code`) of the active ones. Stops after ``kmax``
     records, at a record where a simulation ends (``codes``, ``code_step``: its own step), or after a chunk
     where one failed (it is made inactive; ``state.failed`` says why). ``out``: the next step, the next
     record, the steps taken, the steps of the last chunk, flags (1: a failure, 2: an end)."""
     nsim = st.shape[0]
-    sims = np.arange(nsim)
-    ks = np.zeros(nsim, dtype=np.int64)
     steps = 0
     n = 0
     flags = 0
@@ -545,11 +529,9 @@ def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, f
         if r % every == 0:
             r_step[k] = r
             for s in range(nsim):
-                ks[s] = k
-            _take(ks, sims, qpos, qvel, xpos, xquat, site_xmat, site_xpos, sensordata, st_diag, st_liq, st_slosh,
-                  bodies, sites_mat, sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos,
-                  r_sens, r_diag, r_liq, r_slosh, r_wheel_xpos, r_wheel_xquat)
-            for s in range(nsim):
+                take_one(k, s, qpos, qvel, xpos, xquat, site_xmat, site_xpos, sensordata, st_diag, st_liq, st_slosh,
+                         bodies, sites_mat, sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat,
+                         r_site_pos, r_sens, r_diag, r_liq, r_slosh, r_wheel_xpos, r_wheel_xquat)
                 if st[s].active != 0:
                     r_n[s] = k + 1
             k += 1
@@ -558,24 +540,13 @@ def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, f
                 if hold[s]:
                     hold_drive(s, every, prm[0].dt, v_hold, e_int, brake_run[s, r], qvel, mass, r0, drive_sides,
                                inp[s].drive)
-            na = 0
-            for s in range(nsim):
-                na += st[s].active != 0
-            S = np.empty(na, dtype=np.int64)
-            na = 0
-            for s in range(nsim):
-                if st[s].active != 0:
-                    S[na] = s
-                    na += 1
-            c = _end_codes(S, np.full(na, r, dtype=np.int64), n_own, wl, max_roll, min_speed, st_diag, qpos, qvel,
-                           xquat, trailer)
             for s in range(nsim):
                 codes[s] = 0
-            for a in range(na):
-                codes[S[a]] = c[a]
-                code_step[S[a]] = r
-                if c[a] != 0:
-                    flags |= 2
+                if st[s].active != 0:
+                    codes[s] = end_code(s, r, n_own, wl, max_roll, min_speed, st_diag, qpos, qvel, xquat, trailer)
+                    code_step[s] = r
+                    if codes[s] != 0:
+                        flags |= 2
         if flags:
             break
     out[0], out[1], out[2], out[3], out[4] = i, k, steps, n, flags
