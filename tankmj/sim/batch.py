@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -86,9 +87,9 @@ def run_batch(scns, nthread: int = 0, progress=None, slots: int | None = None, o
 class _SlotRecords:
     """The raw records of the slots: one :class:`tankmj.sim.engine.Recorder` of (records, slots) that each
     slot fills from its own record 0 for each run it takes (so memory is slots x the longest run, whatever
-    the number of runs). ``take`` copies the slots ``sl`` at their record indices ``ks``
-    (``Recorder.take_rows``, the records' one copy); :meth:`view` is slot ``s``'s first ``n`` records as a
-    one-simulation Recorder for :func:`tankmj.sim.results.summarize`."""
+    the number of runs), filled by :mod:`tankmj.sim.slotloop`; :meth:`view` is slot ``s``'s first ``n``
+    records as a one-simulation Recorder for :func:`tankmj.sim.results.summarize`, :meth:`copy` the same
+    copied."""
 
     def __init__(self, nslot, nrec, stepper, every):
         lay = stepper.layout
@@ -99,15 +100,19 @@ class _SlotRecords:
                        if isinstance(v, np.ndarray) and v.ndim >= 2 and v.shape[:2] == (nrec, nslot)]
         self.every = every
 
-    def take(self, ks, sl, stepper):
-        self.rec.take_rows(ks, sl, stepper, stepper.layout)
-
     def view(self, s, n):
         v = Recorder.__new__(Recorder)
         for f in self.fields:
             setattr(v, f, getattr(self.rec, f)[:n, s:s + 1])
         v.n = np.array([n])
         v.step = np.arange(n) * self.every
+        return v
+
+    def copy(self, s, n):
+        """:meth:`view`, copied (the slot's next run overwrites its records)."""
+        v = self.view(s, n)
+        for f in self.fields:
+            setattr(v, f, getattr(v, f).copy())
         return v
 
 
@@ -121,12 +126,15 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
     hold updated and its end conditions checked (:mod:`tankmj.sim.slotloop`, compiled, the slots in
     parallel: up to ``CALL_RECORDS`` records of every slot per call); between calls Python takes a settled
     run's static state, summarises an ended run (:func:`tankmj.sim.results.summarize` of the slot's
-    records, which the next run then overwrites) and loads the next queued run into its slot at once.
+    records, which the next run then overwrites) and loads the next queued run into its slot at once. The
+    calls run on a worker thread (the compiled loop releases the GIL) while this thread makes the ended
+    runs' results (from copies of their records) and builds the next queued runs ahead, so that the cores
+    do not wait for that Python; a result therefore comes during the call after its run ended.
     Runs in one batch are therefore at different times; only the slots with a run are stepped.
     ``batch_steps``: the sum over calls of the most steps a slot took in the call.
 
     ``timeouts`` (s per run, None: none): a run's :class:`tankmj.sim.engine.Deadline` starts when it is
-    given a slot (before its vehicle is built) and is checked between the stepping calls (one
+    given a slot (before its vehicle is built, unless it was built ahead) and is checked between the stepping calls (one
     ``time.monotonic()`` for all slots; with timeouts a call takes at most 0.1 s of simulated time); a run
     past it ends with the status ``timeout`` (no metrics, the message says the limit and how far it got)
     and its slot takes the next queued run. A stepping call that never returns stops every slot: that is
@@ -145,9 +153,15 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
 
     vehicles = {}  # the group's vehicle parameters, read once per file and tyre override (~1 ms a read)
 
-    def prepare(j):
+    def start_clock(j):
         if timeouts is not None and timeouts[j] is not None:
             deadlines[j] = Deadline(timeouts[j])
+
+    def prepare(j, clock=True):
+        """Run ``j``'s vehicle built and reset; ``clock``: its deadline starts now (the run takes a slot now;
+        a run built ahead, while the slots step, starts its clock when it takes one)."""
+        if clock:
+            start_clock(j)
         sc = scns[j]
         key = (str(sc.vehicle), sc.tire_file)
         if key not in vehicles:
@@ -211,29 +225,26 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
             info[s][2] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
 
     def finish(s, status, message, lift_state, k_n):
+        """The run of slot ``s`` has ended: its records copied out, its result made later (:func:`result`,
+        while the next call steps, as ``pending`` work), and the slot given the next queued run."""
         j = run_of[s]
         tb, inp, static_state = info[s]
-        if status == "timeout":  # no metrics (as a serial run's timeout): how far it got
-            r = {"scenario": scns[j].name, "status": status, "message": message, "metrics": {},
-                 "simulated_s": max(int(own[s]), 0) * dt}
-            tyres.pop(j, None)
-        else:
-            r = summarize(scns[j], recs.view(s, k_n), 0, lay, inp, tb, tb.lookup(0.0, 0.0, -1.0), status, message,
-                          static_state, lift_state)
-            if r["metrics"]:
-                r["metrics"].update(tyres.pop(j))
         d = deadlines.pop(j, None)
         due_at[s] = np.inf
         steps = n_settle + max(int(own[s]), 0)
         state["sim_steps"] += steps
         el = time.perf_counter() - t_loop
-        r.update({"wall_s": el / max(done_steps, 1) * steps, "log": None,
+        timing = {"wall_s": el / max(done_steps, 1) * steps, "log": None,
                   "timing": {"loop_s": el, "steps": steps, "nsim": nslot,
-                             "us_per_sim_step": el / max(done_steps, 1) * 1e6}})
-        if status == "timeout":  # its own wall time, not its share of the batch's
-            r["wall_s"] = time.monotonic() - d.start
-        if on_result is not None:
-            on_result(j, r)
+                             "us_per_sim_step": el / max(done_steps, 1) * 1e6}}
+        if status == "timeout":  # no metrics (as a serial run's timeout): how far it got; its own wall time
+            r = {"scenario": scns[j].name, "status": status, "message": message, "metrics": {},
+                 "simulated_s": max(int(own[s]), 0) * dt, **timing, "wall_s": time.monotonic() - d.start}
+            tyres.pop(j, None)
+            pending.append(lambda: on_result(j, r) if on_result is not None else None)
+        else:
+            rec = recs.copy(s, k_n)  # the slot's records are the next run's from the next call on
+            pending.append(lambda: result(j, rec, tb, inp, status, message, static_state, lift_state, timing))
         run_of[s], info[s], slot_scn[s] = -1, None, None
         stepper.deactivate(s)
         if queue and not state["stopped"]:
@@ -241,52 +252,90 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
                 state["stopped"] = True
                 return
             jn = queue.pop()
-            begin(s, jn, *prepare(jn), fresh=False)
+            if jn in ready:
+                start_clock(jn)
+                begin(s, jn, *ready.pop(jn), fresh=False)
+            else:
+                begin(s, jn, *prepare(jn), fresh=False)
+
+    def result(j, rec, tb, inp, status, message, static_state, lift_state, timing):
+        r = summarize(scns[j], rec, 0, lay, inp, tb, tb.lookup(0.0, 0.0, -1.0), status, message, static_state,
+                      lift_state)
+        if r["metrics"]:
+            r["metrics"].update(tyres.pop(j))
+        r.update(timing)
+        if on_result is not None:
+            on_result(j, r)
+
+    def work_while(fut):
+        """While a stepping call runs (on its thread, the GIL released): the ended runs' results, then the
+        next queued runs built ahead (as many as ended in the last call, at least two)."""
+        while pending and not fut.done():
+            pending.pop(0)()
+        want = max(2, n_ended)
+        while not fut.done() and len(ready) < want and len(ready) < len(queue) and not state["stopped"]:
+            jn = queue[-1 - len(ready)]  # the next runs, in the order they will take slots
+            ready[jn] = prepare(jn, clock=False)
 
     for s, (j, p) in enumerate(zip(first, prepared)):
         begin(s, j, *p, fresh=True)
     prepared = None
     t_first = time.monotonic()
     calls = 0
-    while (run_of >= 0).any() and not state["stopped"]:
-        if deadlines:  # the runs past their timeout: one clock read per call
-            for s in np.flatnonzero((due_at < time.monotonic()) & (run_of >= 0)):
-                d = deadlines[run_of[s]]
-                finish(s, "timeout", str(RunTimeout(d.limit_s, max(int(own[s]), 0) * dt, int(own[s]) < 0)), None, 0)
-            if state["stopped"] or not (run_of >= 0).any():
-                break
-        # every slot on its own until it settles, ends, fails or has used the call's budget (slotloop):
-        # with deadlines the first call takes one step (where the kernels load: excused), then 0.1 s at most
-        if deadlines:
-            max_rec, max_steps = (1, 1) if calls == 0 else (10, 10 * every)
-        else:
-            max_rec, max_steps = CALL_RECORDS, max(n_settle, CALL_RECORDS * every)
-        state["batch_steps"] += loop.run(max_rec, max_steps, every)
-        calls += 1
-        if calls == 1 and deadlines:  # the first step (the kernel loaded or compiled): not the runs'
-            excused = time.monotonic() - t_first
-            for d in deadlines.values():
-                d.excuse(excused)
-            due_at += excused
-        done_steps += int(loop.moved[run_of >= 0].sum())
-        for s in np.flatnonzero((loop.code != 0) & (run_of >= 0)).tolist():
-            c = int(loop.code[s])
-            if c == FAILED:  # not finite (the kernel), or MuJoCo's divergence counters rose (it reset the state)
-                stepper.fail_step[s] = n_settle + int(own[s])
-                if info[s][2] is None:
-                    finish(s, "diverged", f"diverged while settling (the first {slot_scn[s].settle_s:g} s): "
-                                          f"{stepper.failure(s)}", None, int(kslot[s]))
-                else:
-                    finish(s, "diverged", f"diverged: {stepper.failure(s)}", None, int(kslot[s]))
-            elif c == SETTLED:  # the run's inputs start with the next step
-                damping[s] = D0[s]
-                info[s][2] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
-            elif c == LAST:  # the last step not a record step (duration not a multiple of 10 ms): as simulate
-                finish(s, "completed", "", None, int(kslot[s]))
+    pending = []  # results to make (ended runs), done while the next call steps
+    ready = {}  # queued runs built ahead: run -> (vehicle, table, inputs)
+    n_ended = 0
+    # the stepping calls run on a thread (the compiled loop releases the GIL) while this one makes the ended
+    # runs' results and builds the next runs (serial Python that the cores would otherwise wait for)
+    pool = ThreadPoolExecutor(1, thread_name_prefix="tankmj-slots")
+    try:
+        while (run_of >= 0).any() and not state["stopped"]:
+            if deadlines:  # the runs past their timeout: one clock read per call
+                for s in np.flatnonzero((due_at < time.monotonic()) & (run_of >= 0)):
+                    d = deadlines[run_of[s]]
+                    finish(s, "timeout", str(RunTimeout(d.limit_s, max(int(own[s]), 0) * dt, int(own[s]) < 0)), None, 0)
+                if state["stopped"] or not (run_of >= 0).any():
+                    break
+            # every slot on its own until it settles, ends, fails or has used the call's budget (slotloop):
+            # with deadlines the first call takes one step (where the kernels load: excused), then 0.1 s at most
+            if deadlines:
+                max_rec, max_steps = (1, 1) if calls == 0 else (10, 10 * every)
             else:
-                for _, st, msg in end_messages([s], [c], [int(loop.code_step[s])], dt, max_roll, slot_scn):
-                    lift = (trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
-                            if st == "wheel_lift_off" else None)
-                    finish(s, st, msg, lift, int(kslot[s]))
+                max_rec, max_steps = CALL_RECORDS, max(n_settle, CALL_RECORDS * every)
+            fut = pool.submit(loop.run, max_rec, max_steps, every)
+            work_while(fut)
+            state["batch_steps"] += fut.result()
+            calls += 1
+            if calls == 1 and deadlines:  # the first step (the kernel loaded or compiled): not the runs'
+                excused = time.monotonic() - t_first
+                for d in deadlines.values():
+                    d.excuse(excused)
+                due_at += excused
+            done_steps += int(loop.moved[run_of >= 0].sum())
+            n_ended = 0
+            for s in np.flatnonzero((loop.code != 0) & (run_of >= 0)).tolist():
+                n_ended += int(loop.code[s]) != SETTLED
+                c = int(loop.code[s])
+                if c == FAILED:  # not finite (the kernel), or MuJoCo's divergence counters rose (it reset the state)
+                    stepper.fail_step[s] = n_settle + int(own[s])
+                    if info[s][2] is None:
+                        finish(s, "diverged", f"diverged while settling (the first {slot_scn[s].settle_s:g} s): "
+                                              f"{stepper.failure(s)}", None, int(kslot[s]))
+                    else:
+                        finish(s, "diverged", f"diverged: {stepper.failure(s)}", None, int(kslot[s]))
+                elif c == SETTLED:  # the run's inputs start with the next step
+                    damping[s] = D0[s]
+                    info[s][2] = trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
+                elif c == LAST:  # the last step not a record step (duration not a multiple of 10 ms): as simulate
+                    finish(s, "completed", "", None, int(kslot[s]))
+                else:
+                    for _, st, msg in end_messages([s], [c], [int(loop.code_step[s])], dt, max_roll, slot_scn):
+                        lift = (trailer_roll_plane(stepper.subtree_com[s], stepper.site_xpos[s], lay)
+                                if st == "wheel_lift_off" else None)
+                        finish(s, st, msg, lift, int(kslot[s]))
+    finally:
+        pool.shutdown(wait=True)
+    while pending:  # the last runs' results
+        pending.pop(0)()
     return {"loop_s": time.perf_counter() - t_loop, "sim_steps": state["sim_steps"], "stopped": state["stopped"],
             "batch_steps": state["batch_steps"]}
