@@ -493,9 +493,14 @@ def cmd_run(a):
     th = thesis_ref.for_run(res, steer.get("amplitude_deg") if isinstance(steer, dict) else None)
     if th is not None:
         res["thesis"] = th  # a thesis scenario: its printed values beside ours (docs/validation.md explains)
+    # a diverged simulation is a result (its status, why, no metrics), but not a run a script should go on
+    # with: exit 1 (2 is a bad input), with the log finalised and the reason on stderr
+    code = 1 if res["status"] == "diverged" else 0
+    if code:
+        print(f"tankmj run: the simulation diverged, no metrics: {res['message']}", file=sys.stderr)
     if a.json:
         print(strict_json(res))
-        return 0
+        return code
     m = res["metrics"]
     print(f"{res['scenario']}: {res['status']} {res['message']}".rstrip())
     print(f"  simulated {res['simulated_s']:.2f} s in {res['wall_s']:.1f} s wall")
@@ -517,7 +522,7 @@ def cmd_run(a):
             print(line)
     if a.out:
         print(f"  log: {a.out} (open it in Foxglove: File > Open local file)")
-    return 0
+    return code
 
 
 def cmd_report(a):

@@ -154,11 +154,15 @@ def test_mujocos_reset_after_a_divergence_is_a_diverged_run(capsys):
         assert r["status"] == "diverged", r["message"]
         assert "unstable accelerations" in r["message"] and not r["metrics"]
     capsys.readouterr()
-    assert main(["run", str(SCEN / "thesis" / "case4_T3.toml"), "--set", "timestep_s=1e-2", "--json"]) == 0
+    # the CLI: a result, said as one (the status, why, no metrics), and exit 1 (not 0: a script must not go
+    # on as if it had numbers; not 2: the input was valid), the reason on stderr
+    assert main(["run", str(SCEN / "thesis" / "case4_T3.toml"), "--set", "timestep_s=1e-2", "--json"]) == 1
     import json
 
-    out = json.loads(capsys.readouterr().out)  # a result, said as one: the status, why, no metrics
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
     assert out["status"] == "diverged" and out["metrics"] == {} and "unstable" in out["message"]
+    assert cap.err.startswith("tankmj run: the simulation diverged") and len(cap.err.strip().splitlines()) == 1
 
 
 def test_braking_with_liquid_moves_little_with_the_time_step():
