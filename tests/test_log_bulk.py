@@ -297,6 +297,81 @@ def test_wheel_scene_bytes_are_the_updated_message():
         assert SceneUpdate.FromString(data) == ref
 
 
+def _wheel_bytes_reference(ws, t_ns, dlf, fz, fy) -> bytes:
+    """/scene/wheels as the per-wheel Python encoder wrote it before the compiled loop (the reference of
+    WheelScene.bytes_many, byte for byte): struct packs, ``.2f`` / ``.3f`` f-strings, varints."""
+    import struct
+
+    from tankmj.log import scene
+    from tankmj.log.schemas import _timestamp_field
+    from tankmj.log.wire import varint
+
+    ws.bytes(t_ns, dlf, fz, fy)  # its fixed parts prepared
+    ts = _timestamp_field(t_ns)
+    out = []
+    pack = struct.Struct("<BBBdBdBdBd").pack
+    pack_arrow = struct.Struct("<BdBdBdBd").pack
+    for (head, cubes, cyls, arrows, keys), d, f, y in zip(ws._parts, dlf, fz, fy):
+        d, f, y = float(d), float(f), float(y)
+        if not (f > 0.0) or not math.isfinite(d):
+            color = pack(0x2A, 0x24, 0x09, 1.0, 0x11, 0.0, 0x19, 0.0, 0x21, 1.0)
+        else:
+            dd = min(max(d, 0.0), 2.0)
+            u = abs(dd - 1.0)
+            dr, dg, db = scene._TO_RED if dd < 1 else scene._TO_BLUE
+            color = pack(0x2A, 0x24, 0x09, 0.15 + dr * u, 0x11, 0.15 + dg * u, 0x19, 0.15 + db * u, 0x21, 1.0)
+        md = []
+        for k, v in zip(keys, (f"{f / 1e3:.2f}", f"{d:.3f}", f"{y / 1e3:.2f}")):
+            kv = k + varint(len(v.encode())) + v.encode()
+            md += (b"\x32", varint(len(kv)), kv)
+        length = abs(y) * scene.FORCE_M_PER_N
+        arrow = b""
+        if math.isfinite(length) and length >= 0.05:
+            pose, acol = arrows[0 if y > 0 else 1]
+            body = pose + pack_arrow(0x11, 0.75 * length, 0x19, 0.06, 0x21, 0.25 * length, 0x29, 0.16) + acol
+            arrow = b"\x3a" + varint(len(body)) + body
+        parts = [ts, head, *md, arrow, cubes]
+        for tag, c in cyls:
+            parts += (tag, c, color)
+        e = b"".join(parts)
+        out += (b"\x12", varint(len(e)), e)
+    return b"".join(out)
+
+
+def test_wheel_scene_bytes_many_is_the_python_encoder():
+    """The compiled /scene/wheels loop writes the bytes the per-wheel Python encoder wrote, byte for byte,
+    for random loads and edge values (lifted, NaN, inf, +-0, arrows at the 0.5 kN threshold, a number
+    whose text is long), many messages at once."""
+    from tankmj.log import scene
+    from tankmj.sim.engine import Layout
+    from tankmj.sim.run import build
+    from tankmj.sim.scenario import load_scenario
+
+    veh = build(load_scenario(ROOT / "scenarios" / "thesis" / "case4_T3.toml"))[0]
+    ws = scene.WheelScene(scene.wheel_shapes(veh, Layout(veh)))
+    n = len(ws.shapes)
+    rng = np.random.default_rng(1)
+    cases = []
+    for i in range(120):
+        d, f, y = rng.uniform(-0.5, 2.5, n), rng.uniform(-1e4, 8e4, n), rng.uniform(-2e4, 2e4, n)
+        if i % 7 == 0:
+            d[rng.integers(n)] = np.nan
+        if i % 11 == 0:
+            f[rng.integers(n)], y[rng.integers(n)] = np.inf, np.nan
+        if i % 13 == 0:
+            y[:] = rng.choice([0.0, -0.0, 500.0, -500.0, 499.99999, 1e300, -np.inf], n)
+        if i % 17 == 0:
+            d[:] = rng.choice([0.0, -0.0, 1.0, 2.0, 0.9999999, 1e-300, 1e200], n)
+            f[:] = rng.choice([0.0, -0.0, 1e-320, 5.0, 4.9999999], n)
+        cases.append((int(rng.integers(0, 2**62)) if i % 5 else i * 10**8, d, f, y))
+    many = ws.bytes_many(*(list(c) for c in zip(*cases)))
+    assert len(many) == len(cases)
+    for data, c in zip(many, cases):
+        assert data == _wheel_bytes_reference(ws, *c)
+    assert ws.bytes(*cases[3]) == many[3]
+    assert ws.bytes_many([], [], [], []) == []
+
+
 def test_liquid_scene_bytes_are_the_updated_message():
     """/scene from fixed bytes parses as the message updated in place, with and without a surface;
     that message holds the checked-dict entities of scene.liquid_entities."""

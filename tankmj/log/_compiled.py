@@ -219,3 +219,119 @@ def frames_wire(sec, nsec, fb, names, name_at, out, ends):  # pragma: no cover -
             k = _put_double_field(out, k, 0x19, fb, j, c + 6)
             k = _put_double_field(out, k, 0x21, fb, j, c + 3)
         ends[j] = k
+
+
+@njit(cache=True)
+def _varint_len(x):  # pragma: no cover - compiled
+    n = 1
+    while x >= 128:
+        x >>= 7
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _put_bytes(out, k, src, a, b):  # pragma: no cover - compiled
+    out[k:k + b - a] = src[a:b]
+    return k + b - a
+
+
+@njit(cache=True)
+def _put_double(out, k, tag, db, c):  # pragma: no cover - compiled
+    out[k] = tag
+    for i in range(8):
+        out[k + 1 + i] = db[8 * c + i]
+    return k + 9
+
+
+@njit(cache=True)
+def wheels_wire(sec, nsec, dlf, fz, fy, to_red, to_blue, m_per_n, txt, fixed, seg, ncyl, const, out,
+                ends):  # pragma: no cover - compiled
+    """/scene/wheels messages (``tankmj.log.scene.WheelScene.bytes_many``): message ``m`` stamped (sec[m],
+    nsec[m]) into ``out``, ending at ``ends[m]``. Per message and wheel: ``dlf[m, w]``, ``fz[m, w]``,
+    ``fy[m, w]`` (the colour: ``load_color``'s arithmetic, from dark grey 0.15 by ``to_red`` / ``to_blue``;
+    the arrow: ``force_arrow``'s, ``m_per_n`` its scale); ``txt``: the metadata values, each ended by a
+    newline, in message, wheel, key order.
+    ``fixed[seg[w, s, 0]:seg[w, s, 1]]``: wheel ``w``'s fixed parts (s = 0 head, 1 cubes, 2..4 metadata
+    key heads, 5 / 6 the arrow's pose field (+y / -y), 7, 8 its cylinders' tag, length and body);
+    ``const[seg[0, 9 + i, 0]:...]``: the shaft diameter field (i = 0), head diameter and colour fields (1),
+    the colour's alpha field (2)."""
+    ts = np.empty(24, dtype=np.uint8)
+    sc = np.empty(5, dtype=np.float64)  # r, g, b, shaft length, head length
+    db = sc.view(np.uint8)
+    vl = np.empty(3, dtype=np.int64)
+    vs = np.empty(3, dtype=np.int64)
+    k = 0
+    p = 0
+    sd0, sd1 = seg[0, 9, 0], seg[0, 9, 1]
+    hd0, hd1 = seg[0, 10, 0], seg[0, 10, 1]
+    al0, al1 = seg[0, 11, 0], seg[0, 11, 1]
+    for m in range(sec.shape[0]):
+        n = 2
+        if sec[m]:
+            ts[n] = 0x08
+            n = _put_varint(ts, n + 1, sec[m])
+        if nsec[m]:
+            ts[n] = 0x10
+            n = _put_varint(ts, n + 1, nsec[m])
+        ts[0] = 0x0A
+        ts[1] = n - 2
+        for w in range(seg.shape[0]):
+            for i in range(3):  # the metadata values: up to the next newline
+                vs[i] = p
+                while txt[p] != 10:
+                    p += 1
+                vl[i] = p - vs[i]
+                p += 1
+            d, f, y = dlf[m, w], fz[m, w], fy[m, w]
+            if not (f > 0.0) or not np.isfinite(d):  # lifted: red
+                sc[0], sc[1], sc[2] = 1.0, 0.0, 0.0
+            else:
+                dd = min(max(d, 0.0), 2.0)
+                u = abs(dd - 1.0)
+                step = to_red if dd < 1 else to_blue
+                sc[0], sc[1], sc[2] = 0.15 + step[0] * u, 0.15 + step[1] * u, 0.15 + step[2] * u
+            length = abs(y) * m_per_n
+            a = -1
+            if np.isfinite(length) and length >= 0.05:
+                a = 0 if y > 0 else 1
+                sc[3], sc[4] = 0.75 * length, 0.25 * length
+            size = n + (seg[w, 0, 1] - seg[w, 0, 0]) + (seg[w, 1, 1] - seg[w, 1, 0])
+            for i in range(3):
+                kv = seg[w, 2 + i, 1] - seg[w, 2 + i, 0] + _varint_len(vl[i]) + vl[i]
+                size += 1 + _varint_len(kv) + kv
+            body = 0
+            if a >= 0:
+                body = (seg[w, 5 + a, 1] - seg[w, 5 + a, 0]) + 9 + (sd1 - sd0) + 9 + (hd1 - hd0)
+                size += 1 + _varint_len(body) + body
+            for c in range(ncyl[w]):
+                size += seg[w, 7 + c, 1] - seg[w, 7 + c, 0] + 29 + (al1 - al0)
+            out[k] = 0x12
+            k = _put_varint(out, k + 1, size)
+            k = _put_bytes(out, k, ts, 0, n)
+            k = _put_bytes(out, k, fixed, seg[w, 0, 0], seg[w, 0, 1])
+            for i in range(3):
+                kv = seg[w, 2 + i, 1] - seg[w, 2 + i, 0] + _varint_len(vl[i]) + vl[i]
+                out[k] = 0x32
+                k = _put_varint(out, k + 1, kv)
+                k = _put_bytes(out, k, fixed, seg[w, 2 + i, 0], seg[w, 2 + i, 1])
+                k = _put_varint(out, k, vl[i])
+                k = _put_bytes(out, k, txt, vs[i], vs[i] + vl[i])
+            if a >= 0:
+                out[k] = 0x3A
+                k = _put_varint(out, k + 1, body)
+                k = _put_bytes(out, k, fixed, seg[w, 5 + a, 0], seg[w, 5 + a, 1])
+                k = _put_double(out, k, 0x11, db, 3)
+                k = _put_bytes(out, k, const, sd0, sd1)
+                k = _put_double(out, k, 0x21, db, 4)
+                k = _put_bytes(out, k, const, hd0, hd1)
+            k = _put_bytes(out, k, fixed, seg[w, 1, 0], seg[w, 1, 1])
+            for c in range(ncyl[w]):
+                k = _put_bytes(out, k, fixed, seg[w, 7 + c, 0], seg[w, 7 + c, 1])
+                out[k] = 0x2A
+                out[k + 1] = 27 + (al1 - al0)
+                k = _put_double(out, k + 2, 0x09, db, 0)
+                k = _put_double(out, k, 0x11, db, 1)
+                k = _put_double(out, k, 0x19, db, 2)
+                k = _put_bytes(out, k, const, al0, al1)
+        ends[m] = k

@@ -190,9 +190,9 @@ class RunWriter:
         items = self.rows(t[keep], [V[keep], W[keep], L[keep], T[keep]])
         items += self.frames(t[keep], F[keep])
         wheels = self.log._foxglove("/scene/wheels", "foxglove.SceneUpdate")
-        for j in np.flatnonzero((idx % WHEELS_EVERY == WHEELS_EVERY - 1) | (idx == k - 1)).tolist():
-            t_ns = self.log.origin_ns + round(float(t[j]) * 1e9)
-            items.append((wheels, t_ns, self.wheel_scene.bytes(t_ns, d[j], fz[j], diag[j, 2])))
+        jw = np.flatnonzero((idx % WHEELS_EVERY == WHEELS_EVERY - 1) | (idx == k - 1))
+        tw = [self.log.origin_ns + round(x * 1e9) for x in t[jw].tolist()]
+        items += zip([wheels] * len(jw), tw, self.wheel_scene.bytes_many(tw, d[jw], fz[jw], diag[jw, 2]))
         for j in np.flatnonzero((idx % SURFACE_EVERY == SURFACE_EVERY - 1) | (idx == k - 1)).tolist():
             item = self._liquid(float(t[j]), self._surface_force(rec, k0 + j) if self.scn.liquid else None)
             if item is not None:

@@ -138,15 +138,15 @@ def load_color(dlf: float, fz: float) -> tuple:
         return (1.0, 0.0, 0.0, 1.0)
     d = min(max(dlf, 0.0), 2.0)
     dark = (0.15, 0.15, 0.15)
-    end = (1.0, 0.15, 0.05) if d < 1 else (0.1, 0.45, 1.0)  # (WheelScene.bytes inlines this)
+    end = (1.0, 0.15, 0.05) if d < 1 else (0.1, 0.45, 1.0)  # (_compiled.wheels_wire inlines this)
     u = abs(d - 1.0)
     return (*(a + (b - a) * u for a, b in zip(dark, end)), 1.0)
 
 
-# load_color's steps from dark grey (0.15) to its red and blue ends, for WheelScene.bytes
+# load_color's steps from dark grey (0.15) to its red and blue ends, for _compiled.wheels_wire
 _TO_RED = tuple(b - 0.15 for b in (1.0, 0.15, 0.05))
 _TO_BLUE = tuple(b - 0.15 for b in (0.1, 0.45, 1.0))
-_LIFTED = b"\x2a\x24" + b"".join(bytes([t]) + struct.pack("<d", v) for t, v in zip((9, 17, 25, 33), (1.0, 0.0, 0.0, 1.0)))
+_TO_RED_A, _TO_BLUE_A = np.array(_TO_RED), np.array(_TO_BLUE)
 _Q_LEFT = (math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4))  # arrow (+x) onto +y
 _Q_RIGHT = (math.cos(math.pi / 4), 0.0, 0.0, -math.sin(math.pi / 4))  # arrow (+x) onto -y
 FORCE_COLOR = (1.0, 0.8, 0.0, 1.0)
@@ -167,7 +167,8 @@ def force_arrow(fy: float, half_span: float) -> list[dict]:
 class WheelScene:
     """The /scene/wheels message, built once (:func:`wheel_entities`) and updated in place per message:
     colours, arrows (as :func:`force_arrow`) and metadata (a SceneUpdate of dicts checked field by field
-    costs ~2 ms; this ~30 us)."""
+    costs ~2 ms; the Python encoder per wheel ~60 us a message; :meth:`bytes_many` ~15 us a message,
+    10 at a time)."""
 
     def __init__(self, shapes):
         from .messages import _entity_value
@@ -211,46 +212,69 @@ class WheelScene:
             keys = [b"\x0a" + varint(len(kv.key.encode())) + kv.key.encode() + b"\x12" for kv in ent.metadata]
             self._parts.append((head.SerializeToString(), cubes.SerializeToString(),
                                 [(b"\x52" + varint(len(c) + 38), c) for c in cyls], arrows, keys))
+        # the compiled loop's tables (wheels_wire): per wheel its fixed parts' (start, end) in one buffer
+        if any(len(cyls) > 2 for _, _, cyls, _, _ in self._parts):
+            raise ValueError("WheelScene: at most 2 tyres per wheel side")
+        blob, seg = bytearray(), np.zeros((len(self._parts), 12, 2), dtype=np.int64)
+
+        def put(w, s, data):
+            seg[w, s] = len(blob), len(blob) + len(data)
+            blob.extend(data)
+
+        for w, (head, cubes, cyls, arrows, keys) in enumerate(self._parts):
+            put(w, 0, head)
+            put(w, 1, cubes)
+            for i, key in enumerate(keys):
+                put(w, 2 + i, key)
+            put(w, 5, arrows[0][0])
+            put(w, 6, arrows[1][0])
+            for c, (tag, cyl) in enumerate(cyls):
+                put(w, 7 + c, tag + cyl)
+        acol = self._parts[0][3][0][1]
+        const = [struct.pack("<Bd", 0x19, 0.06), struct.pack("<Bd", 0x29, 0.16) + acol, struct.pack("<Bd", 0x21, 1.0)]
+        at = np.cumsum([0] + [len(c) for c in const])
+        seg[0, 9:12] = np.column_stack([at[:-1], at[1:]])
+        self._fixed = np.frombuffer(bytes(blob), dtype=np.uint8)
+        self._const = np.frombuffer(b"".join(const), dtype=np.uint8)
+        self._seg = seg
+        self._ncyl = np.array([len(cyls) for _, _, cyls, _, _ in self._parts], dtype=np.int64)
+        # a message's bytes but its metadata text: fixed parts, stamps, colours, arrows, varints
+        self._msg_max = len(blob) + len(self._parts) * (16 + 24 + 3 * 4 + 50 + 2 * 40)
 
     def bytes(self, t_ns: int, dlf, fz, fy) -> bytes:
-        """The message :meth:`update` makes, stamped ``t_ns``, serialized: each wheel's entity from
-        its fixed parts and the few changing fields (colour, arrow, metadata) in wire format."""
-        from .schemas import _timestamp_field
-        from .wire import _SMALL as small
-        from .wire import varint
+        """The message :meth:`update` makes, stamped ``t_ns``, serialized (:meth:`bytes_many` for one)."""
+        return self.bytes_many([t_ns], [dlf], [fz], [fy])[0]
 
+    def bytes_many(self, t_ns, dlf, fz, fy) -> list:
+        """The messages :meth:`update` makes, message ``m`` for ``dlf[m]``, ``fz[m]``, ``fy[m]`` (per wheel
+        side) stamped ``t_ns[m]``, serialized: each wheel's entity from its fixed parts and the few changing
+        fields (colour, arrow, metadata) in wire format, all messages by one compiled loop
+        (:func:`tankmj.log._compiled.wheels_wire`). The colours and arrow lengths are :func:`load_color`'s
+        and :func:`force_arrow`'s arithmetic (the same operations, compiled), the metadata the same ``.2f``
+        / ``.3f`` text (Python's, one ``%`` for all)."""
         if not hasattr(self, "_parts"):
             self._prepare_bytes()
-        ts = _timestamp_field(t_ns)
-        out = []
-        pack = struct.Struct("<BBBdBdBdBd").pack
-        pack_arrow = struct.Struct("<BdBdBdBd").pack
-        for (head, cubes, cyls, arrows, keys), d, f, y in zip(self._parts, dlf, fz, fy):
-            d, f, y = float(d), float(f), float(y)
-            if not (f > 0.0) or not math.isfinite(d):  # load_color, inline (the same arithmetic)
-                color = _LIFTED
-            else:
-                dd = min(max(d, 0.0), 2.0)
-                u = abs(dd - 1.0)
-                dr, dg, db = _TO_RED if dd < 1 else _TO_BLUE
-                color = pack(0x2A, 0x24, 0x09, 0.15 + dr * u, 0x11, 0.15 + dg * u, 0x19, 0.15 + db * u, 0x21, 1.0)
-            md = []
-            for k, v in zip(keys, (f"{f / 1e3:.2f}", f"{d:.3f}", f"{y / 1e3:.2f}")):
-                v = v.encode()
-                kv = k + (small[len(v)] if len(v) < 128 else varint(len(v))) + v
-                md += (b"\x32", small[len(kv)] if len(kv) < 128 else varint(len(kv)), kv)
-            length = abs(y) * FORCE_M_PER_N
-            arrow = b""
-            if math.isfinite(length) and length >= 0.05:  # as force_arrow: fields 1 (pose) .. 6 (colour)
-                pose, acol = arrows[0 if y > 0 else 1]
-                body = pose + pack_arrow(0x11, 0.75 * length, 0x19, 0.06, 0x21, 0.25 * length, 0x29, 0.16) + acol
-                arrow = b"\x3a" + varint(len(body)) + body
-            parts = [ts, head, *md, arrow, cubes]
-            for tag, c in cyls:
-                parts += (tag, c, color)
-            e = b"".join(parts)
-            out += (b"\x12", varint(len(e)), e)
-        return b"".join(out)
+        M = len(t_ns)
+        if M == 0:
+            return []
+        d = np.ascontiguousarray(np.asarray(dlf, dtype=np.float64).reshape(M, -1))
+        f = np.ascontiguousarray(np.asarray(fz, dtype=np.float64).reshape(M, -1))
+        y = np.ascontiguousarray(np.asarray(fy, dtype=np.float64).reshape(M, -1))
+        W = len(self._parts)
+        if d.shape[1] != W or f.shape != d.shape or y.shape != d.shape:
+            raise ValueError(f"WheelScene: {W} wheels, got dlf {d.shape}, fz {f.shape}, fy {y.shape}")
+        vals = np.stack([f / 1e3, d, y / 1e3], axis=-1).ravel().tolist()
+        txt = np.frombuffer((("%.2f\n%.3f\n%.2f\n" * (M * W)) % tuple(vals)).encode(), dtype=np.uint8)
+        sec, nsec = np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
+        out = np.empty(M * self._msg_max + len(txt) * 2, dtype=np.uint8)
+        ends = np.empty(M, dtype=np.int64)
+        from . import _compiled
+
+        _compiled.wheels_wire(sec, nsec, d, f, y, _TO_RED_A, _TO_BLUE_A, FORCE_M_PER_N, txt, self._fixed, self._seg,
+                              self._ncyl, self._const, out, ends)
+        flat = out[:ends[-1]].tobytes()
+        e = [0, *ends.tolist()]
+        return [flat[e[m]:e[m + 1]] for m in range(M)]
 
     def update(self, dlf, fz, fy):
         """The message for these loads and lateral forces (per wheel side)."""
