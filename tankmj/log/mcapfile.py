@@ -19,13 +19,15 @@ from collections import defaultdict
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 import numpy as np
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema,
+from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex, Schema,
                           Statistics, SummaryOffset)
 
 __all__ = ["McapWriter", "MAGIC"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _MSG = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+_MSG_DTYPE = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("t", "<u8"), ("pub", "<u8")])
+assert _MSG_DTYPE.itemsize == _MSG.size
 _MSG_INDEX = struct.Struct("<BQHI")  # opcode, record length, channel id, records' byte length
 
 
@@ -50,7 +52,8 @@ class McapWriter:
             self._compress = None
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
-        self._chunk = bytearray()  # the records of the open chunk
+        self._chunk: list = []  # the records of the open chunk (byte strings)
+        self._chunk_len = 0  # their bytes
         self._index: dict[int, list] = {}  # channel -> [log time, offset in the chunk, ...]
         self._t0 = self._t1 = None  # the open chunk's message time range
         self._chunk_indexes: list[ChunkIndex] = []
@@ -81,7 +84,7 @@ class McapWriter:
         sid = len(self._schemas) + 1
         s = Schema(id=sid, name=name, encoding=encoding, data=data)
         self._schemas[sid] = s
-        self._chunk += self._record(s)
+        self._add_record(self._record(s))
         return sid
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int, metadata=None) -> int:
@@ -89,8 +92,12 @@ class McapWriter:
         c = Channel(id=cid, topic=topic, message_encoding=message_encoding, schema_id=schema_id,
                     metadata=dict(metadata or {}))
         self._channels[cid] = c
-        self._chunk += self._record(c)
+        self._add_record(self._record(c))
         return cid
+
+    def _add_record(self, rec: bytes) -> None:
+        self._chunk.append(rec)
+        self._chunk_len += len(rec)
 
     def add_metadata(self, name: str, data) -> None:
         rec = self._record(Metadata(name=name, metadata=dict(data)))
@@ -103,49 +110,76 @@ class McapWriter:
         self.add_messages([(channel_id, sequence, log_time, data)])
 
     def add_messages(self, messages) -> None:
-        """Append ``(channel id, sequence, log time, data)`` messages (publish time = log time), in order."""
-        chunk, index, pack, counts, size = self._chunk, self._index, _MSG.pack, self._counts, self._chunk_size
-        t0, t1 = self._t0, self._t1
-        for cid, seq, t, data in messages:
-            ix = index.get(cid)
-            if ix is None:
-                ix = index[cid] = []
-            ix += (t, len(chunk))
-            chunk += pack(5, 22 + len(data), cid, seq, t, t)
-            chunk += data
-            counts[cid] += 1
-            if t0 is None:
-                t0 = t1 = t
-            elif t < t0:
-                t0 = t
-            elif t > t1:
-                t1 = t
-            if len(chunk) > size:
-                self._t0, self._t1 = t0, t1
+        """Append ``(channel id, sequence, log time, data)`` messages (publish time = log time), in order.
+
+        In bulk: the message headers of a run of messages as one numpy record array, their index entries
+        and counts by channel with numpy, the chunk kept as a list of byte strings joined once when it is
+        written; a chunk is closed after the message that takes it past ``chunk_size``, as one at a time."""
+        messages = messages if isinstance(messages, list) else list(messages)
+        n = len(messages)
+        if n == 0:
+            return
+        cids, seqs, ts, datas = zip(*messages)
+        lens = np.fromiter(map(len, datas), dtype=np.int64, count=n)
+        cid = np.array(cids, dtype=np.int64)
+        t = np.array(ts, dtype=np.uint64)
+        rec = lens + _MSG.size
+        start = 0
+        while start < n:
+            ends = self._chunk_len + np.cumsum(rec[start:])  # the chunk's length after each message
+            full = int(np.searchsorted(ends, self._chunk_size, side="right"))  # the first one past the size
+            stop = n if full >= n - start else start + full + 1
+            m = stop - start
+            h = np.empty(m, dtype=_MSG_DTYPE)
+            h["op"], h["len"], h["cid"] = 5, lens[start:stop] + (_MSG.size - 9), cid[start:stop]
+            h["seq"], h["t"], h["pub"] = seqs[start:stop], t[start:stop], t[start:stop]
+            hb = memoryview(h.tobytes())
+            pieces = [None] * (2 * m)
+            pieces[0::2] = [hb[i:i + _MSG.size] for i in range(0, m * _MSG.size, _MSG.size)]
+            pieces[1::2] = datas[start:stop]
+            self._chunk += pieces
+            offs = ends[:m] - rec[start:stop]
+            c, tt = cid[start:stop], t[start:stop]
+            u, first, counts = np.unique(c, return_index=True, return_counts=True)
+            for j in np.argsort(first, kind="stable").tolist():  # the channels in order of first message
+                ch = int(u[j])
+                sel = c == ch
+                self._index.setdefault(ch, []).append(np.column_stack([tt[sel], offs[sel].astype(np.uint64)]))
+                self._counts[ch] += int(counts[j])
+            lo, hi = int(tt.min()), int(tt.max())
+            self._t0 = lo if self._t0 is None else min(self._t0, lo)
+            self._t1 = hi if self._t1 is None else max(self._t1, hi)
+            self._chunk_len = int(ends[m - 1])
+            if self._chunk_len > self._chunk_size:
                 self._finish_chunk()
-                chunk, index = self._chunk, self._index  # the next chunk's
-                t0 = t1 = None
-        self._t0, self._t1 = t0, t1
+            start = stop
+
+    def _chunk_record(self, t0: int, t1: int, data: bytes) -> tuple[bytes, bytes]:
+        """The Chunk record of the uncompressed records ``data``: (its head, the compressed data), the
+        bytes ``mcap.records.Chunk`` writes (head + data) without copying the data into one string."""
+        comp = self._compress(data) if self._compress else data
+        c = self._compression.encode()
+        head = struct.pack(f"<BQQQQI I{len(c)}sQ".replace(" ", ""), Opcode.CHUNK, 8 * 3 + 4 + 4 + len(c) + 8 + len(comp),
+                           t0, t1, len(data), zlib.crc32(data), len(c), c, len(comp))
+        return head, comp
 
     def _finish_chunk(self) -> None:
         if not self._chunk:
             return
         if not self._index:  # only schemas and channels: they go out with the first messages
             return
-        data = bytes(self._chunk)
+        data = b"".join(self._chunk)
         if self._start is None or self._t0 < self._start:
             self._start = self._t0
         if self._end is None or self._t1 > self._end:
             self._end = self._t1
-        comp = self._compress(data) if self._compress else data
-        chunk = Chunk(message_start_time=self._t0, message_end_time=self._t1, uncompressed_size=len(data),
-                      uncompressed_crc=zlib.crc32(data), compression=self._compression, data=comp)
+        head, comp = self._chunk_record(self._t0, self._t1, data)
         start = self._pos
-        rec = self._record(chunk)
-        self._write(rec)
+        self._write(head)
+        self._write(comp)
         offsets, parts, at = {}, [], self._pos
         for cid, ix in self._index.items():  # MessageIndex records: (log time, offset) pairs, u64 each
-            recs = np.array(ix, dtype="<u8").tobytes()
+            recs = np.concatenate(ix).astype("<u8").tobytes()
             part = _MSG_INDEX.pack(0x07, 6 + len(recs), cid, len(recs)) + recs
             offsets[cid] = at
             at += len(part)
@@ -153,11 +187,12 @@ class McapWriter:
         idx = b"".join(parts)
         self._write(idx)
         self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._t0, message_end_time=self._t1, chunk_start_offset=start, chunk_length=len(rec),
-            message_index_offsets=offsets, message_index_length=len(idx), compression=self._compression,
-            compressed_size=len(comp), uncompressed_size=len(data)))
+            message_start_time=self._t0, message_end_time=self._t1, chunk_start_offset=start,
+            chunk_length=len(head) + len(comp), message_index_offsets=offsets, message_index_length=len(idx),
+            compression=self._compression, compressed_size=len(comp), uncompressed_size=len(data)))
         self._chunk_count += 1
-        self._chunk = bytearray()
+        self._chunk = []
+        self._chunk_len = 0
         self._index = {}
         self._t0 = self._t1 = None
 
@@ -168,18 +203,18 @@ class McapWriter:
         if self._chunk:  # schemas and channels without any message: one chunk of their own
             self._t0 = self._t1 = 0
             self._index = {}
-            data = bytes(self._chunk)
-            comp = self._compress(data) if self._compress else data
+            data = b"".join(self._chunk)
+            head, comp = self._chunk_record(0, 0, data)
             start = self._pos
-            rec = self._record(Chunk(message_start_time=0, message_end_time=0, uncompressed_size=len(data),
-                                     uncompressed_crc=zlib.crc32(data), compression=self._compression, data=comp))
-            self._write(rec)
+            self._write(head)
+            self._write(comp)
             self._chunk_indexes.append(ChunkIndex(
-                message_start_time=0, message_end_time=0, chunk_start_offset=start, chunk_length=len(rec),
+                message_start_time=0, message_end_time=0, chunk_start_offset=start, chunk_length=len(head) + len(comp),
                 message_index_offsets={}, message_index_length=0, compression=self._compression,
                 compressed_size=len(comp), uncompressed_size=len(data)))
             self._chunk_count += 1
-            self._chunk = bytearray()
+            self._chunk = []
+            self._chunk_len = 0
         self._write(self._record(DataEnd(data_section_crc=0)))
         summary_start = self._pos
         b = RecordBuilder()
