@@ -55,7 +55,7 @@ def _put_number(out, k, v, pow10, dig):  # pragma: no cover - compiled
     if r < 999_999_999.5:  # 10^e rounded above v
         e -= 1
         r = v * pow10[309 - e]
-    m = int(round(r))
+    m = int(r + 0.5)  # r > 0, not near a tie (checked below): round(r)
     if abs(r - math.floor(r) - 0.5) < 1e-5:  # near a tie: the product's rounding may decide it
         return -1
     if m >= 10_000_000_000:

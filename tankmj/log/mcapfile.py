@@ -116,13 +116,20 @@ class McapWriter:
         and counts by channel with numpy, the chunk kept as a list of byte strings joined once when it is
         written; a chunk is closed after the message that takes it past ``chunk_size``, as one at a time."""
         messages = messages if isinstance(messages, list) else list(messages)
-        n = len(messages)
+        if messages:
+            cids, seqs, ts, datas = zip(*messages)
+            self.add_message_arrays(np.array(cids, dtype=np.int64), np.array(seqs, dtype=np.int64),
+                                    np.array(ts, dtype=np.uint64), datas)
+
+    def add_message_arrays(self, cid, seqs, t, datas) -> None:
+        """:meth:`add_messages` with the channel ids, sequences and log times as arrays (n,), and the
+        messages' data a sequence of n byte strings."""
+        n = len(datas)
         if n == 0:
             return
-        cids, seqs, ts, datas = zip(*messages)
+        cid = np.asarray(cid, dtype=np.int64)
+        t = np.asarray(t).astype(np.uint64)
         lens = np.fromiter(map(len, datas), dtype=np.int64, count=n)
-        cid = np.array(cids, dtype=np.int64)
-        t = np.array(ts, dtype=np.uint64)
         rec = lens + _MSG.size
         start = 0
         while start < n:
@@ -144,7 +151,7 @@ class McapWriter:
             for j in np.argsort(first, kind="stable").tolist():  # the channels in order of first message
                 ch = int(u[j])
                 sel = c == ch
-                self._index.setdefault(ch, []).append(np.column_stack([tt[sel], offs[sel].astype(np.uint64)]))
+                self._index.setdefault(ch, []).append((tt[sel], offs[sel]))
                 self._counts[ch] += int(counts[j])
             lo, hi = int(tt.min()), int(tt.max())
             self._t0 = lo if self._t0 is None else min(self._t0, lo)
@@ -179,7 +186,10 @@ class McapWriter:
         self._write(comp)
         offsets, parts, at = {}, [], self._pos
         for cid, ix in self._index.items():  # MessageIndex records: (log time, offset) pairs, u64 each
-            recs = np.concatenate(ix).astype("<u8").tobytes()
+            pairs = np.empty((sum(len(t) for t, _ in ix), 2), dtype="<u8")
+            pairs[:, 0] = np.concatenate([t for t, _ in ix])
+            pairs[:, 1] = np.concatenate([o for _, o in ix])
+            recs = pairs.tobytes()
             part = _MSG_INDEX.pack(0x07, 6 + len(recs), cid, len(recs)) + recs
             offsets[cid] = at
             at += len(part)

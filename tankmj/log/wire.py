@@ -103,14 +103,18 @@ class JsonRows:
         k = self._kernel
         k.json_rows(sec, nsec, V, self._keys, self._key_at, self._topic_end, _RANGE[0], _RANGE[1], out, ends, ok,
                     k.POW10, k.H0, k.H1)
-        flat = out[:ends[-1, -1] if R else 0].tobytes()
-        res = [[] for _ in range(C)]
-        start = 0
-        for j, (row_end, row_ok) in enumerate(zip(ends.tolist(), ok.tolist())):
-            for i in range(C):
-                end = row_end[i]
-                res[i].append(flat[start:end] if row_ok[i] else None)
-                start = end
+        if R == 0:
+            return [[] for _ in range(C)]
+        flat = out[:ends[-1, -1]].tobytes()
+        e = ends.ravel()
+        starts = np.empty_like(e)
+        starts[0] = 0
+        starts[1:] = e[:-1]
+        starts, e = starts.reshape(R, C).T.tolist(), ends.T.tolist()
+        res = [[flat[a:b] for a, b in zip(starts[i], e[i])] for i in range(C)]
+        if not ok.all():
+            for j, i in zip(*np.nonzero(~ok)):
+                res[i][j] = None
         return res
 
 

@@ -44,7 +44,6 @@ import time
 import traceback
 import warnings
 from collections.abc import Mapping, Sequence
-from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -201,12 +200,27 @@ class RunLog:
         """Write prepared messages ``(channel, t_ns, data)`` (from :meth:`rows_batch`, :meth:`frames_batch`,
         :meth:`scene_item`) in log-time order (ties in the order given)."""
         self._check_open()
-        out = []
-        for ch, t_ns, data in sorted(items, key=itemgetter(1)):  # stable: ties keep their order
-            out.append((ch.id, ch.seq, t_ns, data))
-            ch.seq += 1
-        self._writer.add_messages(out)
-        self.message_count += len(out)
+        n = len(items)
+        if n == 0:
+            return
+        chans, ts, datas = zip(*items)
+        t = np.array(ts, dtype=np.int64)
+        order = np.argsort(t, kind="stable")  # stable: ties keep their order
+        t = t[order]
+        idx = {}  # channel -> its number here (first seen first)
+        for ch in chans:
+            if ch not in idx:
+                idx[ch] = len(idx)
+        k = np.array([idx[ch] for ch in chans], dtype=np.int64)[order]
+        seq = np.empty(n, dtype=np.int64)
+        cid = np.empty(n, dtype=np.int64)
+        for ch, i in idx.items():  # each channel's messages numbered on from its sequence, in time order
+            sel = np.flatnonzero(k == i)
+            seq[sel] = ch.seq + np.arange(len(sel))
+            cid[sel] = ch.id
+            ch.seq += len(sel)
+        self._writer.add_message_arrays(cid, seq, t, [datas[j] for j in order.tolist()])
+        self.message_count += n
 
     def rows_batch(self, topics: Sequence[tuple[str, Sequence[str]]]):
         """Bulk plot rows of fixed-field timeseries topics ``[(topic, keys), ...]``, encoded together
@@ -226,6 +240,9 @@ class RunLog:
             tl = t_ns.tolist()
             out = []
             for topic, ch, tpl, tx, vals in zip(names, chans, tpl10, texts, values):
+                if None not in tx:
+                    out += zip([ch] * len(tx), tl, tx)
+                    continue
                 for j, data in enumerate(tx):
                     if data is None:  # the row_writer's way
                         row = [float(x) for x in vals[j]]
