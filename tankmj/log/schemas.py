@@ -151,10 +151,10 @@ class StampedScene:
     def bytes(self, t_ns: int, extra=()) -> bytes:
         ts = _timestamp_field(t_ns)
         parts = []
-        for r in self.rest:
-            body = ts + r
-            parts += (b"\x12", varint(len(body)), body)
-        return b"".join(parts) + b"".join(extra)
+        for r in self.rest:  # the entities joined once (a tank mesh is ~130 kB: no copy per entity)
+            parts += (b"\x12", varint(len(ts) + len(r)), ts, r)
+        parts += extra
+        return b"".join(parts)
 
 
 def _timestamp_field(t_ns: int) -> bytes:
