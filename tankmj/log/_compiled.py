@@ -20,14 +20,16 @@ def _put_int(out, k, x):  # pragma: no cover - compiled
     if x == 0:
         out[k] = 48
         return k + 1
+    ten = np.uint64(10)  # unsigned: / and % by a constant are a multiply
+    u = np.uint64(x)
     n = 0
-    y = x
+    y = u
     while y:
-        y //= 10
+        y //= ten
         n += 1
     for i in range(n - 1, -1, -1):
-        out[k + i] = 48 + x % 10
-        x //= 10
+        out[k + i] = 48 + np.int64(u % ten)
+        u //= ten
     return k + n
 
 
@@ -55,25 +57,26 @@ def _put_number(out, k, v, pow10, dig):  # pragma: no cover - compiled
     if r < 999_999_999.5:  # 10^e rounded above v
         e -= 1
         r = v * pow10[309 - e]
-    m = int(r + 0.5)  # r > 0, not near a tie (checked below): round(r)
+    m = np.uint64(r + 0.5)  # r > 0, not near a tie (checked below): round(r); unsigned: / and % by constants are cheap
     if abs(r - math.floor(r) - 0.5) < 1e-5:  # near a tie: the product's rounding may decide it
         return -1
-    if m >= 10_000_000_000:
+    ten, hundred = np.uint64(10), np.uint64(100)
+    if m >= np.uint64(10_000_000_000):
         e += 1
-        m //= 10
+        m //= ten
     nd = 10  # significant digits once trailing zeros are left out
-    while m % 10 == 0:
-        m //= 10
+    while m % ten == 0:
+        m //= ten
         nd -= 1
     i = nd  # the digits into dig (a scratch buffer of 10), two at a time
     while i >= 2:
-        q = 2 * (m % 100)
-        m //= 100
+        q = np.int64(m % hundred) * 2
+        m //= hundred
         dig[i - 2] = DIG2[q]
         dig[i - 1] = DIG2[q + 1]
         i -= 2
     if i == 1:
-        dig[0] = 48 + m
+        dig[0] = 48 + np.int64(m)
     if -4 <= e < 10:
         if e >= 0:
             for i in range(e + 1):
