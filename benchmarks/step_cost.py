@@ -33,6 +33,14 @@ Cheap logging (issue 14), the two trees back to back (2 shared cores, load 3-5; 
   the plot rows ~7, building the tank mesh ~7.5, the writer's start ~7, deriving the fields ~4.
   After main's native stepping (merged): 5.6-5.7 us/step against main's 26.6 in the same minutes; the
   logged run 29.0 us CPU per step against 23.3 unlogged (main: 50.6 against 24.0).
+Writer CPU (branch logcpu), the two trees back to back (2 shared cores, load 2-3): RunWriter._write's
+thread time per 14 s case-4 run (inline, best of 10) 59.7-63.1 -> 54.1-55.3 ms, replayed 60 times
+55-58 -> 48-50 ms (best), 66-67 -> 51-53 (median); the file the same bytes (1,741,306 for a fixed start
+time). /scene/wheels by one compiled loop per chunk 9.1 -> 2.7 ms, the MCAP writer's messages in bulk,
+the plot rows' digits ~25 % faster; zstd level 1 (~14 ms) and its CRC (~2) are now the largest part
+(faster levels: -2..-3 ms for +12..+26 % file size, not taken). This benchmark's figures moved less than
+the load between runs: before full 28.1, unlogged 19.2, bare 9.74 us/step, logging_cpu 14.1; after 27.6,
+18.9, 10.45, 14.3 (the writer's ~7 ms per run is ~1 us/step of the ~100 ms a logged run adds).
 
 Vehicle v2 (issue 10), CPU time (best of 5 x 3000 calls), v1 and v2 back to back on this machine:
 bare mj_step 10.5 / 10.3 us; the kernel (forces + liquid) 8.7 us (v1, 10 lumped wheel sides) / 12.1 us

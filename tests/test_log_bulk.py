@@ -202,6 +202,50 @@ def test_mcap_writer_bulk_round_trip(tmp_path):
     assert len(ts["/a"]) == 500 and read_metadata(out)["tankmj"]["k"] == "1"
 
 
+def test_mcap_writer_is_mcap_pythons_file_byte_for_byte():
+    """Uncompressed, the bulk writer's file is mcap-python's Writer's for the same records, byte for byte:
+    header, schemas and channels in the first chunk, messages in batches across many 4 kB chunks (one
+    closing after the message that takes it past the size), message indexes, metadata and the summary."""
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    from tankmj.log.mcapfile import McapWriter
+
+    rng = np.random.default_rng(0)
+    msgs = [(int(rng.integers(1, 4)), 1000 + 7 * i, rng.integers(0, 255, int(rng.integers(1, 900)), dtype=np.uint8).tobytes())
+            for i in range(700)]
+    seqs, n = [], {}
+    for c, _, _ in msgs:
+        seqs.append(n.get(c, 0))
+        n[c] = seqs[-1] + 1
+
+    def write(w, add):
+        w.start(profile="", library="x")
+        s = w.register_schema("s", "jsonschema", b"{}")
+        for c in (1, 2, 3):
+            w.register_channel(f"/t{c}", "json", s, {"k": "v"})
+        w.add_metadata("m", {"a": "1"})
+        add(w)
+        w.finish()
+
+    def ours(w):
+        batch = [(c, q, t, d) for (c, t, d), q in zip(msgs, seqs)]
+        w.add_messages(batch[:5])
+        w.add_messages(batch[5:300])
+        b = batch[300:]
+        w.add_message_arrays([m[0] for m in b], [m[1] for m in b], [m[2] for m in b], [m[3] for m in b])
+
+    def theirs(w):
+        for (c, t, d), q in zip(msgs, seqs):
+            w.add_message(c, t, d, t, q)
+
+    a, b = io.BytesIO(), io.BytesIO()
+    write(McapWriter(a, chunk_size=4096, compression=""), ours)
+    write(Writer(b, chunk_size=4096, compression=CompressionType.NONE), theirs)
+    assert len(a.getvalue()) > 300_000 and a.getvalue() == b.getvalue()
+
+
 def test_bulk_rows_non_finite_values_take_the_null_path(tmp_path):
     out = tmp_path / "nan.mcap"
     with pytest.warns(RuntimeWarning):

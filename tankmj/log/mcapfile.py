@@ -4,10 +4,15 @@ The file it writes is what ``mcap.writer.Writer`` (mcap-python) writes with its 
 schemas and channels (in the first chunk), zstd- or lz4-compressed chunks with their message indexes,
 metadata records, and a summary section (schemas, channels, statistics, chunk indexes, metadata
 indexes, summary offsets) with its CRC; the records themselves are :mod:`mcap.records`'s. The
-difference is the per-message path: :meth:`add_messages` appends many message records at once (one
-``struct.pack`` and one index entry each, no record object per message), where the mcap writer's
-``add_message`` costs ~8 us a message in Python. zstd runs at ``zstd_level`` (1 by default: ~1.7x
-faster than the level 3 of ``zstandard.compress``, files ~5 % larger).
+difference is the per-message path: :meth:`add_message_arrays` (and :meth:`add_messages`) append many
+message records at once (their headers one numpy record array, their index entries and counts by
+channel with numpy, the chunk a list of byte strings joined once when it is written; ~1 us a message
+all told), where the mcap writer's ``add_message`` costs ~8 us a message in Python. zstd runs at
+``zstd_level`` (1 by default: ~1.7x faster than the level 3 of ``zstandard.compress``, files ~5 %
+larger). Faster settings, measured on the 7 chunks (7.6 MB) of a case-4 run, best of 12: level 1
+14.2-15.2 ms, 1.64 MB; level -2 / -3 12.5-13.3 ms, +26 %; level 1 with target_length 1 / 2
+12.8-13.2 / 12.1-12.3 ms, +12 / +20 %; lz4 11-13 ms, +113 %: at most ~3 ms of a run's ~50 ms of
+writing for a quarter more file, so level 1 stays. The CRC of a chunk (``zlib.crc32``) is ~0.3 ms per MB.
 """
 
 from __future__ import annotations
@@ -54,7 +59,7 @@ class McapWriter:
         self._channels: dict[int, Channel] = {}
         self._chunk: list = []  # the records of the open chunk (byte strings)
         self._chunk_len = 0  # their bytes
-        self._index: dict[int, list] = {}  # channel -> [log time, offset in the chunk, ...]
+        self._index: dict[int, list] = {}  # channel -> [(log times, offsets in the chunk) arrays, ...]
         self._t0 = self._t1 = None  # the open chunk's message time range
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []

@@ -30,6 +30,19 @@ fixed bytes), the free surface cut by :class:`~tankmj.log.surface.PlaneCut` (~25
 what is left: zstd and the chunk CRCs (~1.1 us a step: the plot rows' JSON, /tf and the scenes; the
 static scene is half of the bytes but repeats, so compresses fast), the scenes' Python, building the
 tank mesh once, and deriving the fields (``tankmj.sim.engine.derive``).
+
+The writer's CPU per 14 s case-4 run (branch logcpu; thread time summed over ``_write``, inline, best of
+10, the tree before back to back on 2 shared cores): 59.7-63.1 ms before, 54.1-55.3 ms after; the
+run's records replayed through a new writer 60 times: 55-58 -> 48-50 ms (best), 66-67 -> 51-53
+(median). What went: /scene/wheels by one compiled loop per chunk (``WheelScene.bytes_many``: 9.1 ->
+2.7 ms), the MCAP writer's per-message Python (``McapWriter.add_message_arrays``: headers, index
+entries and counts with numpy), the plot rows' digits by unsigned division (97 -> 73 ns a number), the
+static scene joined once. What is left (best of 20 replays, ms per run): writing the chunks 22 (zstd
+level 1 ~14 and the CRC ~2 of the 7.6 MB of messages; a negative level saves 2-3 ms for +25 % file
+size: kept, see :mod:`tankmj.log.mcapfile`), the free surface 7 (60 /scene messages: table lookup
+~20 us, cut ~27 us, bytes ~25 us each), the plot rows 6.5 (the compiled loop 4.5), deriving the fields
+3.6, /scene/wheels 2.9, stacking the columns 2.4, /scene/static 1.5, /tf 1.4; the writer's start
+(the tank mesh, the static scene) ~15 ms once.
 """
 
 from __future__ import annotations

@@ -200,6 +200,7 @@ class RunLog:
         """Write prepared messages ``(channel, t_ns, data)`` (from :meth:`rows_batch`, :meth:`frames_batch`,
         :meth:`scene_item`) in log-time order (ties in the order given)."""
         self._check_open()
+        items = items if isinstance(items, (list, tuple)) else list(items)
         n = len(items)
         if n == 0:
             return
