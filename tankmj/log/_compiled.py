@@ -235,7 +235,8 @@ def _varint_len(x):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _put_bytes(out, k, src, a, b):  # pragma: no cover - compiled
-    out[k:k + b - a] = src[a:b]
+    for i in range(b - a):  # a loop: with a slice assignment wheels_wire compiled in 5.5 s, not 2.6 (cold cache)
+        out[k + i] = src[a + i]
     return k + b - a
 
 
