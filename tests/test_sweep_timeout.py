@@ -6,6 +6,7 @@ the processes and dask engines stop a run stuck where the loop does not look at 
 from __future__ import annotations
 
 import math
+import tempfile
 import time
 from pathlib import Path
 
@@ -43,6 +44,10 @@ def warm():
     scn = load_scenario(BASE, ["duration_s=0.05", "settle_s=0.01", "cargo=solid", "hold_speed=true"])
     run_mod.run(scn)
     run_batch([scn], slots=1)
+    # and logged: the log's compiled encoders (e.g. the wheels scene's, ~2.6 s to compile) cached on disk
+    # before a --keep-logs sweep's worker runs a 0.3 s run with a 1 s timeout
+    with tempfile.TemporaryDirectory() as d:
+        run_mod.run(scn, out=Path(d) / "warm.mcap")
 
 
 def _check(out, res, limit_s, cooperative=True, slack_s=1.5):
