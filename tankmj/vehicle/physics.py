@@ -44,8 +44,8 @@ from .magic_formula import N_COEF, C, relaxation_lengths, tyre
 D_FZ, D_FX, D_FY, D_KAPPA, D_ALPHA, D_MZ = range(6)
 N_DIAG = 6
 # rows of State.tw (nsim, N_TW, n_tyres): per tyre, the kernel's values between its passes (_wheels)
-TW_FZ, TW_VX, TW_VY, TW_DEN, TW_KAPPA, TW_ALPHA, TW_PX, TW_PY, TW_FX, TW_FY, TW_MZ = range(11)
-N_TW = 11
+TW_FZ, TW_VX, TW_VY, TW_DEN, TW_KAPPA, TW_ALPHA, TW_PX, TW_PY, TW_FX, TW_FY, TW_MZ, TW_KAPPA_K, TW_ALPHA_K = range(13)
+N_TW = 13
 # columns of State.slosh (nsim, n_modes, SL_N): per mode record (pairs x, y per compartment)
 SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E = range(6)
 SL_N = 6
@@ -53,6 +53,9 @@ SL_N = 6
 #: step after a reset, whose accelerometer reads round-off, ~1e-16, of either sign) the free surface has
 #: no direction and the liquid keeps its last state. 0.01 g: far below anything a road vehicle sees.
 MIN_BODY_FORCE_Z = 0.01 * 9.80665
+#: float64 lanes of the SIMD code the tyre loops compile to (AVX2: 4); the per-tyre passes run whole
+#: vectors of tyres (:func:`_segment`). Another width only costs speed, never changes a result.
+SIMD_LANES = 4
 
 
 def _dtype(fields) -> np.dtype:
@@ -131,10 +134,12 @@ def state_dtype(n_wheels: int, n_tyres: int, n_steer: int, n_modes: int = 2) -> 
     makes frac phi J (s - s_ks) (m), and its amplitude weighted by its compartment's share of the liquid
     frac (s - s_ks) (SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E); acc_prev (3) the accelerometer the liquid read last
     (``liquid_after_step``; 0 after a reset); tw (N_TW, t) the tyres' values between the kernel's passes
-    (TW_*: scratch, rewritten every step); active, failed (0/1)."""
+    (TW_*: scratch, rewritten every step); eig_a, eig_v (3, 3) the liquid inertia's eigen-decomposition
+    (:func:`_liquid`: scratch); active, failed (0/1)."""
     f = np.float64
     return _dtype([("slip", f, (2, n_tyres)), ("steer_int", f, n_steer), ("diag", f, (N_DIAG, n_wheels)),
                    ("liq", f, 9), ("slosh", f, (n_modes, SL_N)), ("acc_prev", f, 3), ("tw", f, (N_TW, n_tyres)),
+                   ("eig_a", f, (3, 3)), ("eig_v", f, (3, 3)),
                    ("active", np.int8, 0),
                    ("failed", np.int8, 0)])
 
@@ -168,6 +173,24 @@ class Tables(NamedTuple):
     n_p: np.ndarray
     n_q: np.ndarray
     use: np.ndarray  # (n,) int8
+
+
+@njit(inline="always")
+def _n_segments(nt):
+    """How many ranges of tyres (:func:`_segment`) cover ``nt`` tyres: 1, or 2 when a scalar tail is left."""
+    return 2 if nt > SIMD_LANES and nt % SIMD_LANES != 0 else 1
+
+
+@njit(inline="always")
+def _segment(seg, nt):
+    """Range ``seg`` (lo, hi) of the tyres a per-tyre pass runs over: 0, the whole vectors (all ``nt`` tyres
+    when they are at most one vector or a whole number of them); 1, the last SIMD_LANES tyres, overlapping
+    the first range (a pure pass recomputes the overlap to the same values). One loop run over both
+    ranges, not two loops: LLVM does not vectorise a loop of a known trip count as short as SIMD_LANES
+    (the runtime alias checks it would need do not pay for it)."""
+    if seg == 0:
+        return 0, (nt - nt % SIMD_LANES if nt > SIMD_LANES else nt)
+    return nt - SIMD_LANES, nt
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -213,25 +236,38 @@ def _wheels(s, ix, p, u, x, mj):
             den = max(abs(vx), 0.5)
             tw[TW_FZ, t], tw[TW_VX, t], tw[TW_DEN, t] = fz, vx, den
             tw[TW_VY, t] = vcx * lx + vcy * ly
-            tw[TW_KAPPA, t] = (omega * (r0 - max(defl, 0.0) / 3.0) - vx) / den  # the effective rolling radius
+            tw[TW_KAPPA_K, t] = (omega * (r0 - max(defl, 0.0) / 3.0) - vx) / den  # the effective rolling radius
             tw[TW_PX, t], tw[TW_PY, t] = px, py
+    # The per-tyre passes run over whole vectors of tyres (_segment): the first nt - nt % SIMD_LANES, then
+    # (when some are left) the last SIMD_LANES again, which recomputes up to SIMD_LANES - 1 tyres to the
+    # same values instead of a scalar tail (a scalar tyre costs about what a whole vector does). So each
+    # pass is pure: the relaxation reads the kinematic slips (TW_KAPPA_K, TW_ALPHA_K) and last step's
+    # relaxed ones (x.slip) and writes tw only; x.slip takes the new ones after it.
     nt = tw.shape[1]
-    for t in range(nt):
-        tw[TW_ALPHA, t] = vm.atan(tw[TW_VY, t] / tw[TW_DEN, t])  # atan2(vy, den), den >= 0.5
+    nseg = _n_segments(nt)
+    for t in range(nt):  # (LLVM unrolls this short loop fully: whole vectors and a short scalar tail)
+        tw[TW_ALPHA_K, t] = vm.atan(tw[TW_VY, t] / tw[TW_DEN, t])  # atan2(vy, den), den >= 0.5
     if ix.relax != 0:  # first-order slip relaxation (PAC2002 lengths)
+        for seg in range(nseg):
+            lo, hi = _segment(seg, nt)
+            for t in range(lo, hi):
+                sk, sa = relaxation_lengths(c, t, tw[TW_FZ, t])
+                s_dt = abs(tw[TW_VX, t]) * dt
+                k0, a0 = slip[0, t], slip[1, t]
+                tw[TW_KAPPA, t] = k0 + (tw[TW_KAPPA_K, t] - k0) * -vm.expm1(-s_dt / vm.vmax(sk, 1e-12))
+                tw[TW_ALPHA, t] = a0 + (tw[TW_ALPHA_K, t] - a0) * -vm.expm1(-s_dt / vm.vmax(sa, 1e-12))
         for t in range(nt):
-            sk, sa = relaxation_lengths(c, t, tw[TW_FZ, t])
-            s_dt = abs(tw[TW_VX, t]) * dt
-            k0, a0 = slip[0, t], slip[1, t]
-            k1 = k0 + (tw[TW_KAPPA, t] - k0) * -vm.expm1(-s_dt / vm.vmax(sk, 1e-12))
-            a1 = a0 + (tw[TW_ALPHA, t] - a0) * -vm.expm1(-s_dt / vm.vmax(sa, 1e-12))
-            slip[0, t], slip[1, t] = k1, a1
-            tw[TW_KAPPA, t], tw[TW_ALPHA, t] = k1, a1
-    for t in range(nt):
-        # mirrored for a tyre on the other side than its file's: Fy(alpha) -> -Fy(-alpha), Mz likewise
-        sg = 1.0 - 2.0 * ix.tyre_mirror[t]
-        fx, fy, mz = tyre(c, t, tw[TW_KAPPA, t], sg * tw[TW_ALPHA, t], tw[TW_FZ, t], 0.0)
-        tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t] = fx, sg * fy, sg * mz
+            slip[0, t], slip[1, t] = tw[TW_KAPPA, t], tw[TW_ALPHA, t]
+    else:
+        for t in range(nt):
+            tw[TW_KAPPA, t], tw[TW_ALPHA, t] = tw[TW_KAPPA_K, t], tw[TW_ALPHA_K, t]
+    for seg in range(nseg):  # the Magic Formula: tw's forces from its slips and loads
+        lo, hi = _segment(seg, nt)
+        for t in range(lo, hi):
+            # mirrored for a tyre on the other side than its file's: Fy(alpha) -> -Fy(-alpha), Mz likewise
+            sg = 1.0 - 2.0 * ix.tyre_mirror[t]
+            fx, fy, mz = tyre(c, t, tw[TW_KAPPA, t], sg * tw[TW_ALPHA, t], tw[TW_FZ, t], 0.0)
+            tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t] = fx, sg * fy, sg * mz
     for w in range(nw):
         site, wb, sd = ix.hub_site[w], ix.wheel_body[w], ix.spin_dof[w]
         R = site_xmat[site]
@@ -457,8 +493,7 @@ def _liquid(s, ix, p, x, mj, tab):
     b = ix.liquid_body
     if dyn and not after:  # the reaction in the forces of this step (after the step: in the next's forces)
         _slosh_reaction(s, ix, p, x, mj)
-    A = np.empty((3, 3))
-    V = np.empty((3, 3))
+    A, V = x.eig_a, x.eig_v  # scratch in the state record (an allocation per step costs more than the work)
     A[0, 0], A[1, 1], A[2, 2] = liq[3], liq[4], liq[5]
     A[0, 1] = A[1, 0] = liq[6]
     A[0, 2] = A[2, 0] = liq[7]
@@ -468,10 +503,7 @@ def _liquid(s, ix, p, x, mj, tab):
     ipos[b, 0], ipos[b, 1], ipos[b, 2] = liq[0], liq[1], liq[2]
     for k in range(3):
         inertia[b, k] = max(A[k, k], 1e-6)
-    qq = np.empty(4)
-    mat2quat(V, qq)
-    for k in range(4):
-        iquat[b, k] = qq[k]
+    mat2quat(V, iquat[b])
 
 
 def slosh_transition(omega: float, zeta: float, dt: float) -> np.ndarray:
