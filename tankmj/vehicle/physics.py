@@ -43,9 +43,10 @@ from .magic_formula import N_COEF, C, relaxation_lengths, tyre
 # rows of the per-wheel diagnostics (State.diag, shape (nsim, N_DIAG, n_wheels))
 D_FZ, D_FX, D_FY, D_KAPPA, D_ALPHA, D_MZ = range(6)
 N_DIAG = 6
-# rows of State.tw (nsim, N_TW, n_tyres): per tyre, the kernel's values between its passes (_wheels)
-TW_FZ, TW_VX, TW_VY, TW_DEN, TW_KAPPA, TW_ALPHA, TW_PX, TW_PY, TW_FX, TW_FY, TW_MZ, TW_KAPPA_K, TW_ALPHA_K = range(13)
-N_TW = 13
+# rows of State.tw (nsim, N_TW, n_tyres): per tyre, the kernel's values between its passes (_wheels); TW_HX,
+# TW_HY: the wheel's heading, at its first tyre
+TW_FZ, TW_VX, TW_VY, TW_DEN, TW_KAPPA, TW_ALPHA, TW_PX, TW_PY, TW_FX, TW_FY, TW_MZ, TW_KAPPA_K, TW_ALPHA_K, TW_HX, TW_HY = range(15)
+N_TW = 15
 # columns of State.slosh (nsim, n_modes, SL_N): per mode record (pairs x, y per compartment)
 SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E = range(6)
 SL_N = 6
@@ -220,6 +221,7 @@ def _wheels(s, ix, p, u, x, mj):
         vlx, vly, vlz = cvel[hb, 3], cvel[hb, 4], cvel[hb, 5]
         omega = qvel[sd]
         t0 = ix.tyre_start[w]
+        tw[TW_HX, t0], tw[TW_HY, t0] = hx, hy  # for the force pass
         for t in range(t0, t0 + ix.tyre_count[w]):
             r0 = c[C.UNLOADED_RADIUS, t]
             o = ix.tyre_offset[t]
@@ -270,15 +272,12 @@ def _wheels(s, ix, p, u, x, mj):
             tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t] = fx, sg * fy, sg * mz
     for w in range(nw):
         site, wb, sd = ix.hub_site[w], ix.wheel_body[w], ix.spin_dof[w]
-        R = site_xmat[site]
-        hx, hy = R[0], R[3]
-        nh = math.sqrt(hx * hx + hy * hy)
-        hx, hy = hx / nh, hy / nh
+        t0, nt_w = ix.tyre_start[w], ix.tyre_count[w]
+        hx, hy = tw[TW_HX, t0], tw[TW_HY, t0]  # the heading, as the geometry pass found it
         lx, ly = -hy, hx
         cx, cy, cz_ = site_xpos[site, 0], site_xpos[site, 1], site_xpos[site, 2]
         Fx = Fy = Fz = Tx = Ty = Tz = 0.0
         sfx = sfy = smz = skap = salp = 0.0
-        t0, nt_w = ix.tyre_start[w], ix.tyre_count[w]
         for t in range(t0, t0 + nt_w):
             fx, fy, mz, fz = tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t], tw[TW_FZ, t]
             gx, gy = fx * hx + fy * lx, fx * hy + fy * ly
@@ -343,10 +342,17 @@ def _fifth_wheel(s, ix, p, mj):
     mj.qfrc[s, ix.fw_roll_d] -= m
 
 
+#: sym_eig3 drops an off-diagonal a_pq when a_pq^2 <= this times |a_pp a_qq| (|a_pq| below a double's
+#: epsilon times the geometric mean of the two moments: the decomposition still reconstructs A to round-off)
+EIG_NEGLIGIBLE = np.finfo(np.float64).eps ** 2
+
+
 @njit(cache=True)
 def sym_eig3(A, V):
     """Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations, in place: on return the
-    diagonal of ``A`` holds the eigenvalues and the columns of ``V`` the (right-handed) eigenvectors."""
+    diagonal of ``A`` holds the eigenvalues and the columns of ``V`` the (right-handed) eigenvectors.
+    An off-diagonal element negligible against its two diagonal ones (:data:`EIG_NEGLIGIBLE`) is set to
+    zero rather than rotated away."""
     for a in range(3):
         for b in range(3):
             V[a, b] = 1.0 if a == b else 0.0
@@ -356,7 +362,10 @@ def sym_eig3(A, V):
             break
         for p, q in ((0, 1), (0, 2), (1, 2)):
             apq = A[p, q]
-            if apq == 0.0:
+            if apq * apq <= EIG_NEGLIGIBLE * abs(A[p, p] * A[q, q]):
+                # below round-off of the diagonal: dropped, not rotated away (the liquid's inertia in the
+                # tank frame has two such products of inertia, ~1e-20 of its moments, each step)
+                A[p, q] = A[q, p] = 0.0
                 continue
             theta = (A[q, q] - A[p, p]) / (2.0 * apq)
             t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
