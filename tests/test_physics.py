@@ -118,3 +118,76 @@ def test_liquid_body_inertial_frame_follows_the_table():
     I_tab = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
     np.testing.assert_allclose(I_world, R_body @ I_tab @ R_body.T, atol=1e-6 * np.abs(I_tab).max())
     np.testing.assert_allclose(d.xipos[b], d.xpos[b] + R_body @ liq[:3], atol=1e-9)
+
+
+def _wheels_case(nt, relax, seed):
+    """``nt`` single-tyre wheels (one hub site, body and spin dof each) at random poses and velocities, as
+    the records and views :func:`physics._wheels` reads."""
+    rng = np.random.default_rng(seed)
+    ix = np.zeros(1, physics.index_dtype(1, nt, nt, 0))[0]
+    for name in ("hub_site", "hub_body", "wheel_body", "spin_dof", "tyre_start"):
+        ix[name] = np.arange(nt)
+    ix["tyre_count"] = 1
+    ix["tyre_mirror"] = rng.integers(0, 2, nt)
+    ix["relax"] = relax
+    p = np.zeros(1, physics.params_dtype(1, nt, n_tyres=nt))[0]
+    c = MF.coef_vector(default_tire(), 0.5)
+    p["coef"] = c[:, None]
+    p["dt"], p["spin_eps"] = 0.002, 0.1
+    u = np.zeros(1, physics.inputs_dtype(nt))[0]
+    x = np.zeros(1, physics.state_dtype(nt, nt, 0))[0]
+    x["slip"] = rng.uniform(-0.05, 0.05, (2, nt))
+    yaw, roll = rng.uniform(-np.pi, np.pi, nt), rng.uniform(-0.05, 0.05, nt)
+    xmat = np.zeros((1, nt, 9))
+    for w in range(nt):  # the hub frame: yaw about z, then roll about its x (the spin axis is its y)
+        cz, sz, cr, sr = np.cos(yaw[w]), np.sin(yaw[w]), np.cos(roll[w]), np.sin(roll[w])
+        Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+        Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+        xmat[0, w] = (Rz @ Rx).ravel()
+    xpos = np.zeros((1, nt, 3))
+    xpos[0, :, :2] = rng.uniform(-5, 5, (nt, 2))
+    xpos[0, :, 2] = 0.5 - rng.uniform(0.0, 0.04, nt)  # most on the ground, deflected up to 4 cm
+    cvel = np.zeros((1, nt, 6))
+    cvel[0, :, :3] = rng.normal(0, 0.1, (nt, 3))
+    cvel[0, :, 3:5] = rng.uniform(-20, 20, (nt, 2))
+    com = np.zeros((1, nt + 1, 3))  # body 1: the root the contact velocities are about
+    com[0, 1] = [0.3, -0.2, 1.0]
+    mj = physics.Views(site_xpos=xpos, site_xmat=xmat, cvel=cvel, subtree_com=com, qpos=np.zeros((1, nt)),
+                       qvel=rng.uniform(30, 45, (1, nt)), sensordata=np.zeros((1, 3)), xfrc=np.zeros((1, nt, 6)),
+                       qfrc=np.zeros((1, nt)), body_ipos=np.zeros((1, nt, 3)), body_inertia=np.zeros((1, nt, 3)),
+                       body_iquat=np.zeros((1, nt, 4)))
+    return ix, p, u, x, mj, c
+
+
+@pytest.mark.parametrize("relax", [1, 0])
+@pytest.mark.parametrize("nt", [3, 5])  # fewer than a vector; a vector and the last 4 overlapping it by 3
+def test_tyre_passes_give_every_tyre_its_own_law(nt, relax):
+    """The kernel's per-tyre passes run whole SIMD vectors, the last one overlapping the one before (pure
+    passes recompute the overlap): every tyre is relaxed exactly once from its last slip (PAC2002 lengths)
+    and gets the Magic Formula of its own slips and load (mirrored per its side), as the law evaluated for
+    it alone. (Each tyre count is a compile of the kernel, ~45 s cold: two counts; the vehicle's 18, an
+    overlap of 2, runs in every vehicle test.)"""
+    ix, p, u, x, mj, c = _wheels_case(nt, relax, 100 + nt)
+    slip0 = x["slip"].copy()
+    physics._wheels(0, ix, p, u, x, mj)
+    tw = x["tw"]
+    fz, kk, ak = tw[physics.TW_FZ], tw[physics.TW_KAPPA_K], tw[physics.TW_ALPHA_K]
+    assert (fz > 0).sum() >= nt // 2  # the case puts most tyres on the ground
+    np.testing.assert_allclose(ak, np.arctan(tw[physics.TW_VY] / tw[physics.TW_DEN]), rtol=1e-14, atol=1e-300)
+    if relax:
+        sk, sa = np.array([MF.relaxation_lengths(c[:, None], 0, f) for f in fz]).T
+        s_dt = np.abs(tw[physics.TW_VX]) * p["dt"]
+        k1 = slip0[0] - (kk - slip0[0]) * np.expm1(-s_dt / np.maximum(sk, 1e-12))
+        a1 = slip0[1] - (ak - slip0[1]) * np.expm1(-s_dt / np.maximum(sa, 1e-12))
+        np.testing.assert_allclose(tw[physics.TW_KAPPA], k1, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(tw[physics.TW_ALPHA], a1, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(x["slip"], tw[[physics.TW_KAPPA, physics.TW_ALPHA]])
+    else:
+        np.testing.assert_array_equal(tw[physics.TW_KAPPA], kk)
+        np.testing.assert_array_equal(tw[physics.TW_ALPHA], ak)
+        np.testing.assert_array_equal(x["slip"], slip0)
+    sg = 1.0 - 2.0 * ix["tyre_mirror"]
+    for t in range(nt):
+        want = MF.tire_forces_array(c, [tw[physics.TW_KAPPA, t]], [sg[t] * tw[physics.TW_ALPHA, t]], [fz[t]])[0]
+        got = np.array([tw[physics.TW_FX, t], sg[t] * tw[physics.TW_FY, t], sg[t] * tw[physics.TW_MZ, t]])
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9)

@@ -77,9 +77,9 @@ def atan(x):
 @njit(inline="always", error_model="numpy")
 def _reduce(x):
     """(r, q): x = r + j pi/2 with |r| <= pi/4 and q = j mod 4 (as a float 0, 1, 2 or 3)."""
-    j = math.floor(x * _TWO_OVER_PI + 0.5)
+    j = np.floor(x * _TWO_OVER_PI + 0.5)  # a float floor (math.floor's int64 is scalar code on AVX2)
     r = (x - j * _PIO2_1) - j * _PIO2_1T
-    q = j - 4.0 * math.floor(0.25 * j)
+    q = j - 4.0 * np.floor(0.25 * j)
     return r, q
 
 
@@ -135,16 +135,32 @@ def _bits_to_f64(typingctx, bits):
     return sig, codegen
 
 
+@intrinsic
+def _f64_to_bits(typingctx, x):
+    """The int64 IEEE-754 bit pattern of the float64 ``x`` (a bit cast, vectorisable)."""
+    sig = types.int64(types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return sig, codegen
+
+
+_POW2_MAGIC = 2.0**52 + 1023.0  # 2^52 + the exponent bias
+
+
 @njit(inline="always", error_model="numpy")
 def _pow2(k):
-    """2^k for an integral float -1022 <= k <= 1023: the exponent field set directly."""
-    return _bits_to_f64((np.int64(k) + 1023) << 52)
+    """2^k for an integral float -1022 <= k <= 1023: the exponent field set directly. k + 1023 is put in
+    the low mantissa bits by adding 2^52 + 1023 (exact) and shifted into the exponent field (the magic's
+    own bits shift out), so no float-to-integer conversion (AVX2 has none for packed float64)."""
+    return _bits_to_f64(_f64_to_bits(k + _POW2_MAGIC) << 52)
 
 
 @njit(inline="always", error_model="numpy")
 def exp(x):
     xc = vmin(vmax(x, -708.0), _LN_MAX)
-    k = math.floor(xc * _INV_LN2 + 0.5)  # -1021 .. 1024
+    k = np.floor(xc * _INV_LN2 + 0.5)  # -1021 .. 1024
     r = (xc - k * _LN2_HI) - k * _LN2_LO
     v = (1.0 + _expm1_poly(r)) * _pow2(k - 1.0) * 2.0
     v = 0.0 if x < -708.0 else v
