@@ -197,8 +197,9 @@ def _segment(seg, nt):
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _wheels(s, ix, p, u, x, mj):
     """The tyres and brakes in three passes: the contact geometry and slips per wheel (scalar), the slip
-    relaxation and the Magic Formula per tyre (loops the compiler vectorises: four tyres at once), the
-    forces on each wheel body and its brake torque (scalar). ``x.tw`` holds the tyres' values between them."""
+    relaxation and the Magic Formula per tyre (loops the compiler vectorises: four tyres at once, over
+    whole vectors only, the last overlapping the one before: :func:`_segment`), the forces on each wheel
+    body and its brake torque (scalar). ``x.tw`` holds the tyres' values between them."""
     site_xpos, site_xmat, cvel = mj.site_xpos[s], mj.site_xmat[s], mj.cvel[s]
     root = mj.subtree_com[s, 1]
     qvel, xfrc, qfrc = mj.qvel[s], mj.xfrc[s], mj.qfrc[s]
