@@ -6,7 +6,9 @@ Magic Formula makes about 30 of them per tyre, which were most of the force kern
 Accuracy, against numpy over their domains (``tests/test_vmath.py``): atan, sin, cos, exp, expm1 within
 2 ulp, tan within 3 ulp. The range reductions are exact for the arguments a vehicle makes: sin/cos/tan
 for |x| < 1e5 (Cody-Waite reduction by pi/2 in two parts, fdlibm's constants), exp for any x (0 below
--708, inf above ln of the largest double); 2^k is set in the exponent bits directly.
+-708, inf above ln of the largest double); 2^k is set in the exponent bits directly. No float-to-integer
+conversion anywhere (AVX2 has none for packed float64: each would be done one lane at a time): floors
+are float floors (``np.floor``; numba's ``math.floor`` returns an int64).
 
 Sources: atan is Cephes ``atan.c`` (S. L. Moshier; its three-interval reduction and rational
 approximation, constants as published); sin, cos and exp use their Taylor series on the reduced interval
