@@ -43,9 +43,10 @@ from .magic_formula import N_COEF, C, relaxation_lengths, tyre
 # rows of the per-wheel diagnostics (State.diag, shape (nsim, N_DIAG, n_wheels))
 D_FZ, D_FX, D_FY, D_KAPPA, D_ALPHA, D_MZ = range(6)
 N_DIAG = 6
-# rows of State.tw (nsim, N_TW, n_tyres): per tyre, the kernel's values between its passes (_wheels)
-TW_FZ, TW_VX, TW_VY, TW_DEN, TW_KAPPA, TW_ALPHA, TW_PX, TW_PY, TW_FX, TW_FY, TW_MZ = range(11)
-N_TW = 11
+# rows of State.tw (nsim, N_TW, n_tyres): per tyre, the kernel's values between its passes (_wheels); TW_HX,
+# TW_HY: the wheel's heading, at its first tyre
+TW_FZ, TW_VX, TW_VY, TW_DEN, TW_KAPPA, TW_ALPHA, TW_PX, TW_PY, TW_FX, TW_FY, TW_MZ, TW_KAPPA_K, TW_ALPHA_K, TW_HX, TW_HY = range(15)
+N_TW = 15
 # columns of State.slosh (nsim, n_modes, SL_N): per mode record (pairs x, y per compartment)
 SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E = range(6)
 SL_N = 6
@@ -53,6 +54,9 @@ SL_N = 6
 #: step after a reset, whose accelerometer reads round-off, ~1e-16, of either sign) the free surface has
 #: no direction and the liquid keeps its last state. 0.01 g: far below anything a road vehicle sees.
 MIN_BODY_FORCE_Z = 0.01 * 9.80665
+#: float64 lanes of the SIMD code the tyre loops compile to (AVX2: 4); the per-tyre passes run whole
+#: vectors of tyres (:func:`_segment`). Another width only costs speed, never changes a result.
+SIMD_LANES = 4
 
 
 def _dtype(fields) -> np.dtype:
@@ -131,10 +135,12 @@ def state_dtype(n_wheels: int, n_tyres: int, n_steer: int, n_modes: int = 2) -> 
     makes frac phi J (s - s_ks) (m), and its amplitude weighted by its compartment's share of the liquid
     frac (s - s_ks) (SL_S, SL_V, SL_KS, SL_A, SL_D, SL_E); acc_prev (3) the accelerometer the liquid read last
     (``liquid_after_step``; 0 after a reset); tw (N_TW, t) the tyres' values between the kernel's passes
-    (TW_*: scratch, rewritten every step); active, failed (0/1)."""
+    (TW_*: scratch, rewritten every step); eig_a, eig_v (3, 3) the liquid inertia's eigen-decomposition
+    (:func:`_liquid`: scratch); active, failed (0/1)."""
     f = np.float64
     return _dtype([("slip", f, (2, n_tyres)), ("steer_int", f, n_steer), ("diag", f, (N_DIAG, n_wheels)),
                    ("liq", f, 9), ("slosh", f, (n_modes, SL_N)), ("acc_prev", f, 3), ("tw", f, (N_TW, n_tyres)),
+                   ("eig_a", f, (3, 3)), ("eig_v", f, (3, 3)),
                    ("active", np.int8, 0),
                    ("failed", np.int8, 0)])
 
@@ -170,11 +176,30 @@ class Tables(NamedTuple):
     use: np.ndarray  # (n,) int8
 
 
+@njit(inline="always")
+def _n_segments(nt):
+    """How many ranges of tyres (:func:`_segment`) cover ``nt`` tyres: 1, or 2 when a scalar tail is left."""
+    return 2 if nt > SIMD_LANES and nt % SIMD_LANES != 0 else 1
+
+
+@njit(inline="always")
+def _segment(seg, nt):
+    """Range ``seg`` (lo, hi) of the tyres a per-tyre pass runs over: 0, the whole vectors (all ``nt`` tyres
+    when they are at most one vector or a whole number of them); 1, the last SIMD_LANES tyres, overlapping
+    the first range (a pure pass recomputes the overlap to the same values). One loop run over both
+    ranges, not two loops: LLVM does not vectorise a loop of a known trip count as short as SIMD_LANES
+    (the runtime alias checks it would need do not pay for it)."""
+    if seg == 0:
+        return 0, (nt - nt % SIMD_LANES if nt > SIMD_LANES else nt)
+    return nt - SIMD_LANES, nt
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _wheels(s, ix, p, u, x, mj):
     """The tyres and brakes in three passes: the contact geometry and slips per wheel (scalar), the slip
-    relaxation and the Magic Formula per tyre (loops the compiler vectorises: four tyres at once), the
-    forces on each wheel body and its brake torque (scalar). ``x.tw`` holds the tyres' values between them."""
+    relaxation and the Magic Formula per tyre (loops the compiler vectorises: four tyres at once, over
+    whole vectors only, the last overlapping the one before: :func:`_segment`), the forces on each wheel
+    body and its brake torque (scalar). ``x.tw`` holds the tyres' values between them."""
     site_xpos, site_xmat, cvel = mj.site_xpos[s], mj.site_xmat[s], mj.cvel[s]
     root = mj.subtree_com[s, 1]
     qvel, xfrc, qfrc = mj.qvel[s], mj.xfrc[s], mj.qfrc[s]
@@ -197,6 +222,7 @@ def _wheels(s, ix, p, u, x, mj):
         vlx, vly, vlz = cvel[hb, 3], cvel[hb, 4], cvel[hb, 5]
         omega = qvel[sd]
         t0 = ix.tyre_start[w]
+        tw[TW_HX, t0], tw[TW_HY, t0] = hx, hy  # for the force pass
         for t in range(t0, t0 + ix.tyre_count[w]):
             r0 = c[C.UNLOADED_RADIUS, t]
             o = ix.tyre_offset[t]
@@ -213,36 +239,46 @@ def _wheels(s, ix, p, u, x, mj):
             den = max(abs(vx), 0.5)
             tw[TW_FZ, t], tw[TW_VX, t], tw[TW_DEN, t] = fz, vx, den
             tw[TW_VY, t] = vcx * lx + vcy * ly
-            tw[TW_KAPPA, t] = (omega * (r0 - max(defl, 0.0) / 3.0) - vx) / den  # the effective rolling radius
+            tw[TW_KAPPA_K, t] = (omega * (r0 - max(defl, 0.0) / 3.0) - vx) / den  # the effective rolling radius
             tw[TW_PX, t], tw[TW_PY, t] = px, py
+    # The per-tyre passes run over whole vectors of tyres (_segment): the first nt - nt % SIMD_LANES, then
+    # (when some are left) the last SIMD_LANES again, which recomputes up to SIMD_LANES - 1 tyres to the
+    # same values instead of a scalar tail (a scalar tyre costs about what a whole vector does). So each
+    # pass is pure: the relaxation reads the kinematic slips (TW_KAPPA_K, TW_ALPHA_K) and last step's
+    # relaxed ones (x.slip) and writes tw only; x.slip takes the new ones after it.
     nt = tw.shape[1]
-    for t in range(nt):
-        tw[TW_ALPHA, t] = vm.atan(tw[TW_VY, t] / tw[TW_DEN, t])  # atan2(vy, den), den >= 0.5
+    nseg = _n_segments(nt)
+    for t in range(nt):  # (LLVM unrolls this short loop fully: whole vectors and a short scalar tail)
+        tw[TW_ALPHA_K, t] = vm.atan(tw[TW_VY, t] / tw[TW_DEN, t])  # atan2(vy, den), den >= 0.5
     if ix.relax != 0:  # first-order slip relaxation (PAC2002 lengths)
+        for seg in range(nseg):
+            lo, hi = _segment(seg, nt)
+            for t in range(lo, hi):
+                sk, sa = relaxation_lengths(c, t, tw[TW_FZ, t])
+                s_dt = abs(tw[TW_VX, t]) * dt
+                k0, a0 = slip[0, t], slip[1, t]
+                tw[TW_KAPPA, t] = k0 + (tw[TW_KAPPA_K, t] - k0) * -vm.expm1(-s_dt / vm.vmax(sk, 1e-12))
+                tw[TW_ALPHA, t] = a0 + (tw[TW_ALPHA_K, t] - a0) * -vm.expm1(-s_dt / vm.vmax(sa, 1e-12))
         for t in range(nt):
-            sk, sa = relaxation_lengths(c, t, tw[TW_FZ, t])
-            s_dt = abs(tw[TW_VX, t]) * dt
-            k0, a0 = slip[0, t], slip[1, t]
-            k1 = k0 + (tw[TW_KAPPA, t] - k0) * -vm.expm1(-s_dt / vm.vmax(sk, 1e-12))
-            a1 = a0 + (tw[TW_ALPHA, t] - a0) * -vm.expm1(-s_dt / vm.vmax(sa, 1e-12))
-            slip[0, t], slip[1, t] = k1, a1
-            tw[TW_KAPPA, t], tw[TW_ALPHA, t] = k1, a1
-    for t in range(nt):
-        # mirrored for a tyre on the other side than its file's: Fy(alpha) -> -Fy(-alpha), Mz likewise
-        sg = 1.0 - 2.0 * ix.tyre_mirror[t]
-        fx, fy, mz = tyre(c, t, tw[TW_KAPPA, t], sg * tw[TW_ALPHA, t], tw[TW_FZ, t], 0.0)
-        tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t] = fx, sg * fy, sg * mz
+            slip[0, t], slip[1, t] = tw[TW_KAPPA, t], tw[TW_ALPHA, t]
+    else:
+        for t in range(nt):
+            tw[TW_KAPPA, t], tw[TW_ALPHA, t] = tw[TW_KAPPA_K, t], tw[TW_ALPHA_K, t]
+    for seg in range(nseg):  # the Magic Formula: tw's forces from its slips and loads
+        lo, hi = _segment(seg, nt)
+        for t in range(lo, hi):
+            # mirrored for a tyre on the other side than its file's: Fy(alpha) -> -Fy(-alpha), Mz likewise
+            sg = 1.0 - 2.0 * ix.tyre_mirror[t]
+            fx, fy, mz = tyre(c, t, tw[TW_KAPPA, t], sg * tw[TW_ALPHA, t], tw[TW_FZ, t], 0.0)
+            tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t] = fx, sg * fy, sg * mz
     for w in range(nw):
         site, wb, sd = ix.hub_site[w], ix.wheel_body[w], ix.spin_dof[w]
-        R = site_xmat[site]
-        hx, hy = R[0], R[3]
-        nh = math.sqrt(hx * hx + hy * hy)
-        hx, hy = hx / nh, hy / nh
+        t0, nt_w = ix.tyre_start[w], ix.tyre_count[w]
+        hx, hy = tw[TW_HX, t0], tw[TW_HY, t0]  # the heading, as the geometry pass found it
         lx, ly = -hy, hx
         cx, cy, cz_ = site_xpos[site, 0], site_xpos[site, 1], site_xpos[site, 2]
         Fx = Fy = Fz = Tx = Ty = Tz = 0.0
         sfx = sfy = smz = skap = salp = 0.0
-        t0, nt_w = ix.tyre_start[w], ix.tyre_count[w]
         for t in range(t0, t0 + nt_w):
             fx, fy, mz, fz = tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t], tw[TW_FZ, t]
             gx, gy = fx * hx + fy * lx, fx * hy + fy * ly
@@ -307,10 +343,17 @@ def _fifth_wheel(s, ix, p, mj):
     mj.qfrc[s, ix.fw_roll_d] -= m
 
 
+#: sym_eig3 drops an off-diagonal a_pq when a_pq^2 <= this times |a_pp a_qq| (|a_pq| below a double's
+#: epsilon times the geometric mean of the two moments: the decomposition still reconstructs A to round-off)
+EIG_NEGLIGIBLE = np.finfo(np.float64).eps ** 2
+
+
 @njit(cache=True)
 def sym_eig3(A, V):
     """Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations, in place: on return the
-    diagonal of ``A`` holds the eigenvalues and the columns of ``V`` the (right-handed) eigenvectors."""
+    diagonal of ``A`` holds the eigenvalues and the columns of ``V`` the (right-handed) eigenvectors.
+    An off-diagonal element negligible against its two diagonal ones (:data:`EIG_NEGLIGIBLE`) is set to
+    zero rather than rotated away."""
     for a in range(3):
         for b in range(3):
             V[a, b] = 1.0 if a == b else 0.0
@@ -320,7 +363,10 @@ def sym_eig3(A, V):
             break
         for p, q in ((0, 1), (0, 2), (1, 2)):
             apq = A[p, q]
-            if apq == 0.0:
+            if apq * apq <= EIG_NEGLIGIBLE * abs(A[p, p] * A[q, q]):
+                # below round-off of the diagonal: dropped, not rotated away (the liquid's inertia in the
+                # tank frame has two such products of inertia, ~1e-20 of its moments, each step)
+                A[p, q] = A[q, p] = 0.0
                 continue
             theta = (A[q, q] - A[p, p]) / (2.0 * apq)
             t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
@@ -457,8 +503,7 @@ def _liquid(s, ix, p, x, mj, tab):
     b = ix.liquid_body
     if dyn and not after:  # the reaction in the forces of this step (after the step: in the next's forces)
         _slosh_reaction(s, ix, p, x, mj)
-    A = np.empty((3, 3))
-    V = np.empty((3, 3))
+    A, V = x.eig_a, x.eig_v  # scratch in the state record (an allocation per step costs more than the work)
     A[0, 0], A[1, 1], A[2, 2] = liq[3], liq[4], liq[5]
     A[0, 1] = A[1, 0] = liq[6]
     A[0, 2] = A[2, 0] = liq[7]
@@ -468,10 +513,7 @@ def _liquid(s, ix, p, x, mj, tab):
     ipos[b, 0], ipos[b, 1], ipos[b, 2] = liq[0], liq[1], liq[2]
     for k in range(3):
         inertia[b, k] = max(A[k, k], 1e-6)
-    qq = np.empty(4)
-    mat2quat(V, qq)
-    for k in range(4):
-        iquat[b, k] = qq[k]
+    mat2quat(V, iquat[b])
 
 
 def slosh_transition(omega: float, zeta: float, dt: float) -> np.ndarray:
