@@ -481,3 +481,42 @@ def test_an_error_on_the_writer_thread_fails_the_run_and_keeps_the_log(tmp_path,
     meta = read_metadata(out)
     assert "fail" in json.dumps(meta).lower()
     assert read_run(out)["/vehicle"][-1][1]["t_s"] <= 1.0 + 1e-9
+
+
+def test_a_logged_run_freezes_the_collector_only_while_it_runs(tmp_path, monkeypatch):
+    """While a logged run's writer thread allocates, the objects made before the run are frozen (a full
+    collection then does not walk the modules, tables and vehicle, ~75 ms holding the GIL); after it, the
+    collector is as it was, also after a failed chunk, and a program's own frozen objects stay frozen."""
+    import gc
+
+    from tankmj.log.runwriter import RunWriter
+    from tankmj.sim.run import run
+    from tankmj.sim.scenario import load_scenario
+
+    seen = []
+    write = RunWriter._write
+
+    def spy(self, rec, k):
+        seen.append(gc.get_freeze_count())
+        if self.done >= 100 and fail:
+            raise OSError("disk full (test)")
+        write(self, rec, k)
+
+    monkeypatch.setattr(RunWriter, "_write", spy)
+    scn = load_scenario(ROOT / "scenarios" / "thesis" / "case4_T3.toml", ["duration_s=2.2"])
+    assert gc.get_freeze_count() == 0
+    fail = False
+    run(scn, out=tmp_path / "a.mcap")
+    assert seen and min(seen) > 0 and gc.get_freeze_count() == 0
+    fail = True
+    with pytest.raises(OSError, match="disk full"):
+        run(scn, out=tmp_path / "b.mcap")
+    assert gc.get_freeze_count() == 0
+    gc.freeze()  # the program's own
+    try:
+        n = gc.get_freeze_count()
+        fail = False
+        run(scn, out=tmp_path / "c.mcap")
+        assert gc.get_freeze_count() > n // 2  # still frozen (a few of them freed meanwhile), not thawed by the run
+    finally:
+        gc.unfreeze()

@@ -19,6 +19,7 @@ log's ``run_status`` record (``metrics``) beside the layout in its metadata.
 
 from __future__ import annotations
 
+import gc
 import sys
 import time
 
@@ -155,6 +156,13 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False, deadline=
     writer = RunWriter(log, scn, tank, table, stepper.layout, inp, static9, veh,
                        (VEHICLE_FIELDS, LIQUID_FIELDS + slosh_fields(veh.slosh))) if log is not None else None
     result = res = None
+    # a logged run: the objects made so far (the modules, the tables, the vehicle) out of the collector's way
+    # while the writer thread allocates; a full collection walked them all, ~75 ms holding the GIL (the
+    # run's thread waits for it between its compiled calls), about one logged run in ten. Not when the
+    # program has frozen objects of its own (then it manages the collector).
+    frozen = log is not None and gc.get_freeze_count() == 0
+    if frozen:
+        gc.freeze()
     try:
         result = simulate(stepper, [scn], [inp], progress, on_record=writer.on_record if writer else None,
                           deadline=deadline)
@@ -164,16 +172,20 @@ def run(scn: Scenario, out=None, progress=None, records: bool = False, deadline=
         if res["metrics"]:
             res["metrics"].update(static_tyre_metrics(veh))
     finally:
-        if log is not None:
-            writer.close(raise_errors=result is not None)
-            if result is not None:
-                rec, status, message = result[0], result[1][0], result[2][0]
-                writer.flush(rec, rec.n[0])
-                log.extra_status = {"simulation": status, "simulation_message": message,
-                                    "simulated_s": float((rec.step[rec.n[0] - 1] + 1) * scn.timestep_s) if rec.n[0] else 0.0}
-                if res is not None:  # the run's metrics (tankmj.sim.results): what the reports read back
-                    log.extra_status["metrics"] = res["metrics"]
-            log.close(sys.exc_info()[1])
+        try:
+            if log is not None:
+                writer.close(raise_errors=result is not None)
+                if result is not None:
+                    rec, status, message = result[0], result[1][0], result[2][0]
+                    writer.flush(rec, rec.n[0])
+                    log.extra_status = {"simulation": status, "simulation_message": message,
+                                        "simulated_s": float((rec.step[rec.n[0] - 1] + 1) * scn.timestep_s) if rec.n[0] else 0.0}
+                    if res is not None:  # the run's metrics (tankmj.sim.results): what the reports read back
+                        log.extra_status["metrics"] = res["metrics"]
+                log.close(sys.exc_info()[1])
+        finally:
+            if frozen:
+                gc.unfreeze()
     if veh.slosh is not None:  # the modes the run used (per compartment for a tank with bulkheads)
         res["slosh"] = veh.slosh.to_dict()
     res.update({"wall_s": time.perf_counter() - t_wall, "log": str(out) if out else None,
