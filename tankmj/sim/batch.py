@@ -301,7 +301,10 @@ def run_slots(scns, nslot, nthread=0, on_result=None, may_start=None, progress=N
             if deadlines:
                 max_rec, max_steps = (1, 1) if calls == 0 else (10, 10 * every)
             else:
-                max_rec, max_steps = CALL_RECORDS, max(n_settle, CALL_RECORDS * every)
+                # a settling slot too in pieces of the budget: a free thread takes the next slot, so the
+                # call ends about when its last piece does; a whole settling (1000 steps at 2 ms) left the
+                # other thread idle up to 4x longer at the end of every call
+                max_rec, max_steps = CALL_RECORDS, CALL_RECORDS * every
             fut = pool.submit(loop.run, max_rec, max_steps, every)
             work_while(fut)
             state["batch_steps"] += fut.result()
