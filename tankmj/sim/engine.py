@@ -111,7 +111,8 @@ class Layout:
 
 
 class Recorder:
-    """Raw 100 Hz records of ``nsim`` simulations, preallocated; ``take`` copies the current state."""
+    """Raw 100 Hz records of ``nsim`` simulations, preallocated; :func:`take_one` copies a simulation's state
+    into record ``k``."""
 
     def __init__(self, nsim: int, nrec: int, nq: int, nv: int, nsens: int, n_diag: int, n_wheels: int, nwheel: int = 0,
                  n_modes: int = 2):
@@ -130,35 +131,6 @@ class Recorder:
         self.wheel_xpos = np.zeros((nrec, nsim, nwheel, 3))
         self.wheel_xquat = np.zeros((nrec, nsim, nwheel, 4))
         self.slosh = np.zeros((nrec, nsim, n_modes, P.SL_N))  # the slosh mode records (physics.state_dtype)
-
-    def take(self, k: int, step: int, s, lay: Layout, active):
-        """Record ``k`` (input index ``step``) of every simulation of the stepper ``s``."""
-        self.step[k] = step
-        self.take_rows(np.full(self.n.shape[0], k), np.arange(self.n.shape[0]), s, lay)
-        if len(active) == 1:
-            if active[0]:
-                self.n[0] = k + 1
-        else:
-            self.n[active] = k + 1
-
-    def take_rows(self, ks, sims, s, lay: Layout):
-        """Record ``ks[i]`` of simulation ``sims[i]`` from the stepper ``s`` (one compiled call)."""
-        st = s.state
-        _take(np.asarray(ks, dtype=np.int64), np.asarray(sims, dtype=np.int64), s.qpos, s.qvel, s.xpos, s.xquat,
-              s.site_xmat, s.site_xpos, s.sensordata, st["diag"], st["liq"], st["slosh"], lay.bodies, lay.sites_mat,
-              lay.sites_pos, lay.wheel_bodies, self.qpos, self.qvel, self.xpos, self.xquat, self.site_mat,
-              self.site_pos, self.sens, self.diag, self.liq, self.slosh, self.wheel_xpos, self.wheel_xquat)
-
-
-@njit(cache=True)
-def _take(ks, sims, qpos, qvel, xpos, xquat, site_xmat, site_xpos, sens, diag, liq, slosh, bodies, sites_mat,
-          sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos, r_sens, r_diag, r_liq,
-          r_slosh, r_wheel_xpos, r_wheel_xquat):
-    """Record ks[i] of simulation sims[i], for every i (one compiled call instead of a dozen numpy copies)."""
-    for i in range(sims.shape[0]):
-        take_one(ks[i], sims[i], qpos, qvel, xpos, xquat, site_xmat, site_xpos, sens, diag, liq, slosh, bodies,
-                 sites_mat, sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos, r_sens,
-                 r_diag, r_liq, r_slosh, r_wheel_xpos, r_wheel_xquat)
 
 
 @njit(cache=True)
@@ -518,7 +490,7 @@ def _record_loop(kmax, i, k, n_run, every, index, prm, inp, st, tab, addr, dm, f
             col0[s] = i + 1
         for s in range(nsim):
             was = st[s].failed
-            taken[s] = N._steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
+            taken[s] = N.steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
             if was == 0 and st[s].failed != 0:
                 st[s].active = 0
                 flags |= 1

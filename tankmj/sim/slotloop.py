@@ -8,7 +8,7 @@ Slots are independent: each reads only its own rows (its MjModel/MjData, kernel 
 row, record column), so a slot's run is the same steps, in the same order, as a serial run's
 (:func:`tankmj.sim.engine.simulate`), and gives its metrics to the last digit, whatever the runs beside it
 and whichever thread steps it. What a step, a record, the speed hold and an end condition are is defined
-once elsewhere: :func:`tankmj.vehicle.native._steps_one`, :func:`tankmj.sim.engine.take_one`,
+once elsewhere: :func:`tankmj.vehicle.native.steps_one`, :func:`tankmj.sim.engine.take_one`,
 :func:`tankmj.sim.engine.hold_drive` and :func:`tankmj.sim.engine.end_code`.
 
 Before (up to issue 14's second pass) the slots were stepped in lockstep from one record step to the next
@@ -33,7 +33,7 @@ FAILED = 10  # not finite, or MuJoCo's divergence counters rose (``state.failed`
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def slot_loop(max_rec, max_steps, every, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken,
+def slot_loop(max_rec, max_steps, every, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0,
               qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata, st_diag, st_liq, st_slosh,
               bodies, sites_mat, sites_pos, wheel_bodies, r_qpos, r_qvel, r_xpos, r_xquat, r_site_mat, r_site_pos,
               r_sens, r_diag, r_liq, r_slosh, r_wheel_xpos, r_wheel_xquat, own, kslot, n_own, hold, v_hold, e_int,
@@ -61,8 +61,7 @@ def slot_loop(max_rec, max_steps, every, index, prm, inp, st, tab, addr, dm, fns
                 r = min(-(-o // every) * every, n_own[s] - 1)
                 n = r - o + 1
             col0[s] = o + 1
-            t = N._steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
-            taken[s] = t
+            t = N.steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
             own[s] = o + t
             nst += t
             if st[s].failed != 0:
@@ -76,7 +75,7 @@ def slot_loop(max_rec, max_steps, every, index, prm, inp, st, tab, addr, dm, fns
                 if nst >= max_steps:
                     break
                 continue
-            N._gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
+            N.gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
             if r % every != 0:
                 code[s] = LAST
                 break
@@ -96,7 +95,7 @@ def slot_loop(max_rec, max_steps, every, index, prm, inp, st, tab, addr, dm, fns
             nrec += 1
             if nrec >= max_rec or nst >= max_steps:
                 break
-        N._gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
+        N.gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
         moved[s] = nst
 
 
@@ -120,7 +119,7 @@ class SlotLoop:
     def _args(self):
         st, lay, rec = self.stepper, self.stepper.layout, self.rec
         return (st.index, st.params, st.inputs, st.state, st.tables, st.addr, st.dims, N.FUNCS, N._BAD, st.steer,
-                st.brake, st.col0, st.taken, st.qpos, st.qvel, st.xpos, st.xquat, st.site_xpos, st.site_xmat,
+                st.brake, st.col0, st.qpos, st.qvel, st.xpos, st.xquat, st.site_xpos, st.site_xmat,
                 st.subtree_com, st.sensordata, st.state["diag"], st.state["liq"], st.state["slosh"], lay.bodies,
                 lay.sites_mat, lay.sites_pos, lay.wheel_bodies, rec.qpos, rec.qvel, rec.xpos, rec.xquat, rec.site_mat,
                 rec.site_pos, rec.sens, rec.diag, rec.liq, rec.slosh, rec.wheel_xpos, rec.wheel_xquat, *self._fixed)

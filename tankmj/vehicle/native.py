@@ -149,7 +149,7 @@ def _bad_count(a, bad):
 
 
 @njit(cache=True)
-def _steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0):
+def steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0):
     """Up to ``n`` steps of simulation ``s``; the number taken (fewer when it failed)."""
     if st[s].active == 0 or st[s].failed != 0:
         return 0
@@ -180,12 +180,12 @@ def _steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake,
 
 @njit(cache=True)
 def steps_serial(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0, taken):
-    """:func:`_steps_one` for every simulation, one after the other; ``taken[s]``: steps each took.
+    """:func:`steps_one` for every simulation, one after the other; ``taken[s]``: steps each took.
     Returns the number of simulations that failed in this call."""
     nf = 0
     for s in range(st.shape[0]):
         was = st[s].failed
-        taken[s] = _steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
+        taken[s] = steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
         nf += was == 0 and st[s].failed != 0
     return nf
 
@@ -200,9 +200,9 @@ def steps_parallel(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake
     for s in range(ns):
         was[s] = st[s].failed
     for s in prange(ns):
-        taken[s] = _steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
+        taken[s] = steps_one(s, n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake, col0)
         if st[s].active != 0:
-            _gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
+            gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
     nf = 0
     for s in range(ns):
         nf += was[s] == 0 and st[s].failed != 0
@@ -210,7 +210,7 @@ def steps_parallel(n, index, prm, inp, st, tab, addr, dm, fns, bad, steer, brake
 
 
 @njit(cache=True)
-def _gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata):
+def gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata):
     a = addr[s]
     mj = _views(a, dm)
     nb = dm[1]
@@ -229,7 +229,7 @@ def gather(addr, dm, active, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subt
     """The active simulations' state fields into (nsim, ...) arrays (the records and end checks read them)."""
     for s in range(addr.shape[0]):
         if active[s] != 0:
-            _gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
+            gather_one(s, addr, dm, qpos, qvel, xpos, xquat, site_xpos, site_xmat, subtree_com, sensordata)
 
 
 #: what ``state.failed`` says (1: the kernel found a non-finite state; 2: MuJoCo's divergence counters rose)
