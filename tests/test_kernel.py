@@ -5,10 +5,13 @@ before each step as their modules say (the open-loop schedule, the speed hold at
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
+from numba import njit
 
 from tankmj.sim.kernel import control
 from tankmj.sim.kernel.control import open_loop, speed_hold
@@ -17,6 +20,7 @@ from tankmj.sim.kernel.state import EndCode
 from tankmj.sim.runner import STATUS, run_one
 from tankmj.sim.scenario import load_scenario
 from tankmj.vehicle import physics as P
+from tankmj.vehicle.native import unmanaged
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -134,3 +138,39 @@ def test_one_compiled_loop_for_every_vehicle_layout_and_compartment_count():
         assert r["status"] == "completed"
     assert len(slot_loop.overloads) == 1
     assert math.isfinite(r["metrics"]["ltr_peak"])
+
+
+class _Inner(NamedTuple):
+    a: np.ndarray
+    k: int
+
+
+class _Outer(NamedTuple):
+    inner: _Inner
+    b: np.ndarray
+    pair: tuple
+
+
+@njit
+def _through_unmanaged(x):
+    y = unmanaged(x)
+    y.inner.a[1, 2] = 7.0  # writes reach the caller's arrays
+    y.pair[1][0] = -1
+    return y.inner.a.sum() + y.b.sum() + y.inner.k + y.pair[0].shape[0] + y.b.strides[0]
+
+
+def test_unmanaged_arrays_are_the_same_arrays_without_reference_counts():
+    """The slot loop sees its arguments' arrays unmanaged (no reference counting per step): nested
+    NamedTuples and tuples keep every field, an array keeps its data, shape and strides (a strided view
+    too), writes reach the caller's arrays, and the compiled code holds no NRT reference to them."""
+    a = np.arange(12.0).reshape(3, 4)
+    b = np.arange(10.0)[::2]  # strided: 8-byte elements 16 bytes apart
+    x = _Outer(inner=_Inner(a=a, k=3), b=b, pair=(np.zeros(5), np.zeros(2, np.int64)))
+    before = sys.getrefcount(a)
+    got = _through_unmanaged(x)
+    assert a[1, 2] == 7.0 and x.pair[1][0] == -1
+    assert got == a.sum() + b.sum() + 3 + 5 + 16
+    assert sys.getrefcount(a) == before
+    ir = next(iter(_through_unmanaged.inspect_llvm().values()))
+    body = ir[ir.index("define"):]
+    assert "NRT_incref" not in body.split("define")[1]  # the function itself: no increments left

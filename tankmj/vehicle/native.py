@@ -25,7 +25,9 @@ import mujoco
 import numpy as np
 from llvmlite import ir
 from numba import carray, njit, types
+from numba.core import cgutils
 from numba.extending import intrinsic
+from numba.np.arrayobj import make_array
 
 from . import physics as P
 from .pointers import f64_ptr, i32_ptr
@@ -82,6 +84,31 @@ def call_md(typingctx, fn, m, d):
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+def _unmanaged(context, builder, ty, val):
+    if isinstance(ty, types.Array):
+        a = make_array(ty)(context, builder, value=val)
+        a.meminfo = cgutils.get_null_value(a.meminfo.type)
+        a.parent = cgutils.get_null_value(a.parent.type)
+        return a._getvalue()
+    if isinstance(ty, types.BaseTuple):
+        for i, t in enumerate(ty.types):
+            val = builder.insert_value(val, _unmanaged(context, builder, t, builder.extract_value(val, i)), i)
+    return val
+
+
+@intrinsic
+def unmanaged(typingctx, x):
+    """``x`` (an array, or a tuple / NamedTuple of them, nested) with every array's reference count taken
+    away: the same arrays, seen as borrowed views (no NRT meminfo), as :func:`views` sees MuJoCo's. Numba
+    counts references to every array it passes and unpacks: a compiled step that reaches the kernel's
+    ~200 arrays through its NamedTuples does ~1,000 atomic increments and decrements per step, ~2 us,
+    more where threads share the arrays' counters. The caller must keep ``x`` alive while the result is
+    used (the slot loop's arguments are the caller's)."""
+    if not isinstance(x, (types.Array, types.BaseTuple)):
+        return None
+    return x(x), lambda context, builder, sig, args: _unmanaged(context, builder, x, args[0])
 
 
 @intrinsic

@@ -19,7 +19,7 @@ import math
 
 from numba import njit
 
-from ...vehicle.native import fetch_add
+from ...vehicle.native import fetch_add, unmanaged
 from ...vehicle.physics import D_FZ
 from .state import EndCode
 from .step import gather, steps
@@ -90,7 +90,10 @@ def end_code(s, i, S, st, G, trailer):
 def slot_loop(next_slot, max_rec, max_steps, every, K, C, G, R, S, picks):
     """The slots' work of one call, shared out between the threads that run this function at once: each
     takes the next slot not yet taken (``next_slot``: the address of an int64 counter, from 0) until none
-    is left (:func:`run_slot`). Returns the slots this thread ran."""
+    is left (:func:`run_slot`). Returns the slots this thread ran. The arguments' arrays are seen
+    unmanaged (:func:`tankmj.vehicle.native.unmanaged`: no reference counting inside the loop; the caller
+    keeps them alive)."""
+    K, C, G, R, S, picks = unmanaged(K), unmanaged(C), unmanaged(G), unmanaged(R), unmanaged(S), unmanaged(picks)
     n = K.state.active.shape[0]
     done = 0
     while True:
