@@ -111,7 +111,6 @@ def run(scenario, *, out=None, timeout_s: float | None = None, set=None, **overr
     """Run a scenario (a path, a Scenario or a dict) with overrides (keywords and ``set=``, see the module);
     ``out``: an MCAP log (``.mcap``) written as it runs; ``timeout_s``: a wall-time limit (a ``timeout``
     result past it). Bad input raises :class:`~tankmj.errors.TankmjError` before anything runs."""
-    from .sim.overload import apply_overload
     from .sim.runner import Deadline, run_one
 
     scn = scenario_with(scenario, set=set, **overrides)
@@ -121,7 +120,7 @@ def run(scenario, *, out=None, timeout_s: float | None = None, set=None, **overr
         raise TankmjError("timeout_s", f"must be a number of seconds > 0, got {timeout_s!r}")
     deadline = Deadline(timeout_s) if timeout_s is not None else None
     try:
-        res = apply_overload(scn, run_one(scn, out=None if out is None else str(out), records=True, deadline=deadline))
+        res = run_one(scn, out=None if out is None else str(out), records=True, deadline=deadline)
     except RunTimeout as e:
         return Result(scenario=scn, status="timeout", message=str(e), metrics={}, simulated_s=e.simulated_s,
                       wall_s=e.limit_s, log_path=Path(out) if out is not None else None, layout={}, arrays={})

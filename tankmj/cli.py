@@ -569,10 +569,9 @@ def cmd_run(a):
         ensure_dir(Path(a.out).parent, "--out")
     quiet = a.json or not sys.stderr.isatty()
     from .io import strict_json
-    from .sim.overload import apply_overload
 
     # SIGTERM (timeout, schedulers) is a KeyboardInterrupt here too (main): the log is finalised as on Ctrl-C
-    res = apply_overload(scn, run_one(scn, out=a.out, progress=None if quiet else stderr_progress))
+    res = run_one(scn, out=a.out, progress=None if quiet else stderr_progress)
     from .vehicle.tire import vehicle_notes
 
     for note in vehicle_notes(scn.load_vehicle()):  # what of a tyre file the model does not do, once, after the

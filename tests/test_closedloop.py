@@ -121,7 +121,7 @@ ABS = ROOT / "scenarios" / "standard" / "abs_braking.toml"
 
 @pytest.fixture(scope="module")
 def abs_runs():
-    return {on: run_one(load_scenario(ABS, [f"abs={'true' if on else 'false'}"])) for on in (True, False)}
+    return {on: run_one(load_scenario(ABS, [f"abs={'true' if on else 'false'}"]), records=True) for on in (True, False)}
 
 
 def test_abs_keeps_the_wheels_turning_and_stops_shorter_on_a_slippery_road(abs_runs):
@@ -132,6 +132,22 @@ def test_abs_keeps_the_wheels_turning_and_stops_shorter_on_a_slippery_road(abs_r
     assert on["wheel_lock_max_s"] <= 0.2
     assert off["wheel_lock_max_s"] > 1.0  # the wheels lock without it
     assert on["stopping_distance_m"] < off["stopping_distance_m"]
+
+
+def test_the_records_say_what_the_wheels_got_with_and_without_abs(abs_runs):
+    """The /vehicle columns of the applied brake pressure (above push-out, lowest and highest over the
+    wheel ends) are the schedule's demand without ABS; with ABS they drop below it while modulators
+    regulate, and ``abs_regulating`` counts them."""
+    off, on = abs_runs[False]["records"], abs_runs[True]["records"]
+    assert "abs_regulating" not in off
+    push = 1e-3 * load_scenario(ABS).load_vehicle()["brakes"]["pushout_pressure_Pa"]
+    demand = np.maximum(off["chamber_pressure_kPa"] - push, 0.0)
+    np.testing.assert_allclose(off["brake_min_kPa"], demand, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(off["brake_max_kPa"], demand, rtol=1e-12, atol=1e-9)
+    reg = on["abs_regulating"] > 0
+    assert reg.any()
+    below = on["brake_min_kPa"] < np.maximum(on["chamber_pressure_kPa"] - push, 0.0) - 1.0
+    assert below[reg].mean() > 0.5 and not below[~reg].any()
 
 
 def test_abs_on_a_vehicle_without_modulators_is_refused():

@@ -40,12 +40,23 @@ def _imports(path):
                 base = package[: len(package) - node.level + 1] if node.level > 1 else package
                 target = base + (node.module.split(".") if node.module else [])
                 names = [target + [a.name] for a in node.names] if not node.module else [target]
+            elif node.module == "tankmj":  # from tankmj import x
+                names = [[a.name] for a in node.names]
             elif node.module and node.module.split(".")[0] == "tankmj":
                 names = [node.module.split(".")[1:]]
             else:
                 continue
         elif isinstance(node, ast.Import):
             names = [a.name.split(".")[1:] for a in node.names if a.name.split(".")[0] == "tankmj"]
+        elif (isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", "")) == "import_module"
+              and node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+            name = node.args[0].value  # importlib.import_module("tankmj.x") / (".x", package)
+            if name.startswith("tankmj."):
+                names = [name.split(".")[1:]]
+            elif name.startswith("."):
+                names = [package + name.lstrip(".").split(".")]
+            else:
+                continue
         else:
             continue
         for target in names:
@@ -69,3 +80,26 @@ def test_no_import_climbs_a_layer():
             if target and dst is not None and src is not None and dst > src:
                 climbs.append(f"{path.relative_to(ROOT.parent)}:{line} imports tankmj.{'.'.join(target)}")
     assert climbs == []
+
+
+def test_the_compiled_run_loop_imports_nothing_of_the_sim_around_it():
+    """``tankmj/sim/kernel`` (the compiled loop, its state and controllers) is the sim layer's bottom: it imports
+    from tank/liquid/vehicle and from itself, never from the runner, build, derive or the other sim modules."""
+    up = []
+    for path in sorted((ROOT / "sim" / "kernel").rglob("*.py")):
+        for line, target in _imports(path):
+            if target[:1] == ["sim"] and target[:2] != ["sim", "kernel"]:
+                up.append(f"{path.relative_to(ROOT.parent)}:{line} imports tankmj.{'.'.join(target)}")
+    assert up == []
+
+
+def test_the_import_reader_sees_every_form():
+    """The reader above counts ``from tankmj import x``, relative imports and ``importlib.import_module``."""
+    import tempfile
+
+    src = "from tankmj import report\nfrom ...sim import runner\nimport importlib\nimportlib.import_module('tankmj.cli')\n"
+    with tempfile.TemporaryDirectory(dir=ROOT / "tank") as d:
+        p = Path(d) / "probe.py"
+        p.write_text(src)
+        got = [t for _, t in _imports(p)]
+    assert ["report"] in got and ["sim"] in got and ["cli"] in got  # the probe is tank/<tmp>/probe.py

@@ -10,7 +10,7 @@ topic              rate     content
 /wheels            50 Hz    ``fz_<wheel>_kN``, ``dlf_<wheel>`` per wheel side
 /tyres             50 Hz    ``kappa_``, ``alpha_<wheel>_deg``, ``fx_``, ``fy_<wheel>_kN``
 /liquid            50 Hz    the liquid fields (``LIQUID_FIELDS``; with the dynamic liquid in compartments
-                           also each compartment's modes, ``engine.slosh_fields``: slosh_x_c1 ...)
+                           also each compartment's modes, ``tankmj.sim.derive.slosh_fields``: slosh_x_c1 ...)
 /tf                50 Hz    world -> tractor, trailer, tank, every wheel body; tank -> liquid_cg
 /scene/static      2 Hz     tank mesh, tractor and trailer bodies, road grid (frame-locked, re-sent)
 /scene/wheels      10 Hz    every wheel (spin marks: spin, steer show), coloured by load, lateral force arrow

@@ -27,9 +27,20 @@ from ..vehicle.model import Vehicle
 from .scenario import Scenario
 
 _TABLES: dict = {}  # liquid tables of this process, by (tank, its file's mtime, density, fill, fills)
-_TABLES_MAX = 32
 _MODES: dict = {}  # the dynamic liquid's mode parameters of this process, by the same key
 _BODIES: dict = {}  # the liquid bodies (the equivalent model at rest) of this process, by the same key
+_KEPT_MAX = 32  # the most of each kept per process (the oldest goes first)
+
+
+def _memo(store: dict, key, make):
+    """``store[key]``, made by ``make()`` the first time (at most :data:`_KEPT_MAX` kept)."""
+    v = store.get(key)
+    if v is None:
+        v = make()
+        if len(store) >= _KEPT_MAX:
+            store.pop(next(iter(store)))
+        store[key] = v
+    return v
 
 
 @dataclass(frozen=True)
@@ -75,11 +86,6 @@ class Built:
         """The dynamic liquid's modes (a :class:`tankmj.liquid.slosh.VehicleSlosh`), or None."""
         return self.vehicle.slosh
 
-    @property
-    def n_modes(self) -> int:
-        """The kernel's slosh mode records the run needs (a pair per compartment with the dynamic liquid)."""
-        return mode_records(self.scn, self.tank)
-
 
 def compartment_fills(scn: Scenario, tank) -> tuple | None:
     """One fill per compartment of the scenario's tank (its list, or its single fill in every compartment
@@ -111,34 +117,28 @@ def _key(scn: Scenario):
 def liquid_table(scn: Scenario, tank=None, progress=None) -> LiquidTable:
     """The liquid table for a scenario's tank, density and fill (kept per process; from the user's
     table cache, :mod:`tankmj.liquid.cache`, or built and stored there)."""
-    key = _key(scn)
-    t = _TABLES.get(key)
-    if t is None:
-        tank = tank or scn.load_tank()
-        fills = compartment_fills(scn, tank)
+    def make():
+        t = tank or scn.load_tank()
+        fills = compartment_fills(scn, t)
         what = f"{scn.fill:.0%} fill" if fills is None else f"compartment fills {list(fills)}"
-        say = (lambda: progress(f"building the liquid table for {tank.name} at {what}")) if progress else None
+        say = (lambda: progress(f"building the liquid table for {t.name} at {what}")) if progress else None
         # the tank's solver (sections, mesh; or the compartments' combined one, tankmj.liquid.compartments)
-        solver = solver_for(tank, scn.density_kg_m3, fills)
-        t = get_table(solver, scn.fill, on_build=say)
-        if len(_TABLES) >= _TABLES_MAX:
-            _TABLES.pop(next(iter(_TABLES)))
-        _TABLES[key] = t
-    return t
+        return get_table(solver_for(t, scn.density_kg_m3, fills), scn.fill, on_build=say)
+
+    return _memo(_TABLES, _key(scn), make)
 
 
 def slosh_modes(scn: Scenario, table: LiquidTable, tank=None):
     """The first longitudinal and lateral slosh modes for a scenario's tank, density and fill, a pair per
     compartment of a tank with bulkheads (:func:`tankmj.liquid.slosh.vehicle_slosh`, ~1.5 s, or
     :func:`~tankmj.liquid.slosh.compartment_slosh`: kept per process, like the tables)."""
-    key = _key(scn)
-    m = _MODES.get(key)
-    if m is None:
-        tank = tank or scn.load_tank()
-        fills = compartment_fills(scn, tank)
-        m = _MODES[key] = (vehicle_slosh(tank, scn.fill, table, scn.density_kg_m3) if fills is None
-                           else compartment_slosh(tank, fills, table, scn.density_kg_m3))
-    return m
+    def make():
+        t = tank or scn.load_tank()
+        fills = compartment_fills(scn, t)
+        return (vehicle_slosh(t, scn.fill, table, scn.density_kg_m3) if fills is None
+                else compartment_slosh(t, fills, table, scn.density_kg_m3))
+
+    return _memo(_MODES, _key(scn), make)
 
 
 def uses_body(scn: Scenario) -> bool:
@@ -150,14 +150,11 @@ def uses_body(scn: Scenario) -> bool:
 def body_of(scn: Scenario, table: LiquidTable, tank=None) -> LiquidBody:
     """The liquid body of a scenario's tank, density and fill(s) (:func:`tankmj.liquid.slosh_equivalent.liquid_body`,
     ~0.3 s; kept per process, like the tables)."""
-    key = _key(scn)
-    b = _BODIES.get(key)
-    if b is None:
-        tank = tank or scn.load_tank()
-        if len(_BODIES) >= _TABLES_MAX:
-            _BODIES.pop(next(iter(_BODIES)))
-        b = _BODIES[key] = liquid_body(tank, table, compartment_fills(scn, tank), scn.density_kg_m3)
-    return b
+    def make():
+        t = tank or scn.load_tank()
+        return liquid_body(t, table, compartment_fills(scn, t), scn.density_kg_m3)
+
+    return _memo(_BODIES, _key(scn), make)
 
 
 def schedule(scn: Scenario, p) -> Schedule:

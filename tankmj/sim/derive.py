@@ -16,14 +16,16 @@ import numpy as np
 from .. import metrics
 from ..liquid.models import LiquidModel
 from ..vehicle import physics as P
-from .kernel.state import Records
+from .kernel.control import signals as G_
+from .kernel.control.signals import SIG_ABS
+from .kernel.state import B_TRAILER, M_FRONT_AXLE, M_TRACTOR, M_TRAILER, P_FRONT_AXLE, P_REAR_AXLE, Records
 
 G = 9.80665
 
 VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "road_wheel_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
                   "roll_trailer_deg", "articulation_deg", "ltr", "ax_trailer_g", "pitch_trailer_deg", "yaw_tractor_deg",
                   "yaw_rate_tractor_deg_s", "x_m", "y_m", "x_rear_axle_m", "y_rear_axle_m", "ay_front_axle_g", "x_front_axle_m",
-                  "y_front_axle_m")
+                  "y_front_axle_m", "brake_min_kPa", "brake_max_kPa")
 LIQUID_FIELDS = ("cg_x_m", "cg_y_m", "cg_z_m", "shift_x_m", "shift_y_m", "shift_z_m", "Ixx_kgm2", "Iyy_kgm2", "Izz_kgm2",
                  "Ixy_kgm2", "Ixz_kgm2", "Iyz_kgm2", "roll_moment_kNm", "pitch_moment_kNm",
                  # the dynamic liquid (liquid_model = "slosh"; 0 for the kineto-static one): per direction x, y
@@ -77,11 +79,11 @@ def derive(R: Records, s: int, k0: int, k1: int, built, lay, every: int) -> Colu
     sens = R.sens[sl, s]
     mat = R.site_mat[sl, s]
     vxy = qvel[:, :2]
-    ay1, _ = _planar_g(mat[:, 0], sens[:, lay.a_tractor:lay.a_tractor + 3], vxy)
-    ay2, ax2 = _planar_g(mat[:, 1], sens[:, lay.a_trailer:lay.a_trailer + 3], vxy)
-    ay0, _ = _planar_g(mat[:, 2], sens[:, lay.a_front_axle:lay.a_front_axle + 3], vxy)
-    r1, _, yaw1 = _rpy(qpos[:, 3:7])
-    r2, p2, _ = _rpy(R.xquat[sl, s, 1])
+    ay1, _ = _planar_g(mat[:, M_TRACTOR], sens[:, lay.a_tractor:lay.a_tractor + 3], vxy)
+    ay2, ax2 = _planar_g(mat[:, M_TRAILER], sens[:, lay.a_trailer:lay.a_trailer + 3], vxy)
+    ay0, _ = _planar_g(mat[:, M_FRONT_AXLE], sens[:, lay.a_front_axle:lay.a_front_axle + 3], vxy)
+    r1, _, yaw1 = _rpy(qpos[:, 3:7])  # the tractor's free joint: position, then its quaternion
+    r2, p2, _ = _rpy(R.xquat[sl, s, B_TRAILER])
     diag = R.diag[sl, s]
     fz = diag[:, P.D_FZ]
     pos = R.site_pos[sl, s]
@@ -89,16 +91,21 @@ def derive(R: Records, s: int, k0: int, k1: int, built, lay, every: int) -> Colu
     col = {
         "speed_kmh": 3.6 * np.hypot(vxy[:, 0], vxy[:, 1]), "steer_deg": np.degrees(sch.steer[step]),
         "road_wheel_deg": np.degrees(qpos[:, lay.steer_q].mean(axis=1)),
-        "chamber_pressure_kPa": sch.chamber[step] / 1e3, "ay_tractor_g": ay1, "ay_trailer_g": ay2,
+        # the demand (the treadle through the brake system's lag) and what the wheel ends got above their
+        # push-out pressure, lowest and highest (ABS lowers a regulating modulator's wheels)
+        "chamber_pressure_kPa": sch.chamber[step] / 1e3, "brake_min_kPa": R.brake[sl, s].min(axis=1) / 1e3,
+        "brake_max_kPa": R.brake[sl, s].max(axis=1) / 1e3, "ay_tractor_g": ay1, "ay_trailer_g": ay2,
         "roll_tractor_deg": np.degrees(r1), "roll_trailer_deg": np.degrees(r2),
         "articulation_deg": np.degrees(qpos[:, lay.yaw_q]), "ltr": metrics.ltr(fz), "ax_trailer_g": ax2,
         "pitch_trailer_deg": np.degrees(p2), "yaw_tractor_deg": np.degrees(yaw1),
         "yaw_rate_tractor_deg_s": np.degrees(qvel[:, 5]), "x_m": qpos[:, 0], "y_m": qpos[:, 1],
-        "x_rear_axle_m": pos[:, 1, 0], "y_rear_axle_m": pos[:, 1, 1], "ay_front_axle_g": ay0,
-        "x_front_axle_m": pos[:, 0, 0], "y_front_axle_m": pos[:, 0, 1],
+        "x_rear_axle_m": pos[:, P_REAR_AXLE, 0], "y_rear_axle_m": pos[:, P_REAR_AXLE, 1], "ay_front_axle_g": ay0,
+        "x_front_axle_m": pos[:, P_FRONT_AXLE, 0], "y_front_axle_m": pos[:, P_FRONT_AXLE, 1],
     }
     if built.scn.driver is not None:  # the closed loop: the steer it applied and the driver's signals
         col.update(driver_columns(R.ctl[sl, s]))
+    if built.scn.abs:
+        col["abs_regulating"] = R.ctl[sl, s, SIG_ABS].copy()
     table = built.table
     liq = R.liq[sl, s] if built.liquid else np.broadcast_to(built.static9, (k1 - k0, 9))
     cg = liq[:, :3]
@@ -144,14 +151,20 @@ def derive(R: Records, s: int, k0: int, k1: int, built, lay, every: int) -> Colu
 
 #: the closed-loop runs' own /vehicle fields (:func:`driver_columns`)
 DRIVER_FIELDS = ("station_m", "lateral_m", "path_error_m", "preview_m", "target_speed_kmh")
+#: an ABS run's own /vehicle field: how many modulators regulate (not passing the demand)
+ABS_FIELDS = ("abs_regulating",)
+
+
+def vehicle_fields(scn) -> tuple:
+    """The /vehicle fields of a run of ``scn``: :data:`VEHICLE_FIELDS`, and the driver's and the ABS's
+    where the scenario has them."""
+    return VEHICLE_FIELDS + (DRIVER_FIELDS if scn.driver is not None else ()) + (ABS_FIELDS if scn.abs else ())
 
 
 def driver_columns(ctl) -> dict:
     """The driver's columns from its records' signals (``Records.ctl``, (n, N_SIG)): the steer it applied
     (``steer_deg``, in place of the open-loop schedule's), its reference point's station, lateral offset
     and offset from its path, its look-ahead and the speed controller's target."""
-    from .kernel.control import signals as G_
-
     return {"steer_deg": np.degrees(ctl[:, G_.SIG_STEER]), "station_m": ctl[:, G_.SIG_STATION].copy(),
             "lateral_m": ctl[:, G_.SIG_LATERAL].copy(), "path_error_m": ctl[:, G_.SIG_PATH_ERROR].copy(),
             "preview_m": ctl[:, G_.SIG_PREVIEW].copy(), "target_speed_kmh": 3.6 * ctl[:, G_.SIG_TARGET_SPEED]}

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..vehicle.layout import WheelLayout
-from .kernel.state import Picks
+from .kernel.state import PICK_BODIES, PICK_MAT, PICK_POS, Picks
 
 
 class Layout(WheelLayout):
@@ -35,11 +35,13 @@ class Layout(WheelLayout):
         self.drive_sides = np.array([float(veh.p.axles[k].driven) for k in self.wheel_axle])
         driven = [k for k, a in enumerate(veh.p.axles) if a.driven] or list(range(len(veh.p.axles)))
         self.r0 = float(np.mean(veh.r0[driven]))  # the driven wheels' unloaded radius (speed hold)
-        # the record's picks: tractor, trailer, liquid bodies; tractor cg, trailer cg, front axle site
-        # orientations; front and rear axle centres; the wheel bodies (`{axle}_wheel_{side}`, wheel order)
+        # the record's picks in the order PICK_* name them: the tractor, trailer and liquid bodies; the
+        # tractor cg, trailer cg and front axle site orientations; the front and rear axle centres; the
+        # wheel bodies (`{axle}_wheel_{side}`, wheel order)
         i64 = lambda v: np.array(v, dtype=np.int64)  # noqa: E731
-        base = dict(bodies=i64([m.body(n).id for n in ("tractor", "trailer", "liquid")]),
-                    sites_mat=i64([m.site(n).id for n in ("tractor_cg", "trailer_cg", f"{front}_center")]),
-                    sites_pos=i64([m.site(n).id for n in (f"{front}_center", f"{rear}_center")]), trailer=self.trailer)
+        site = {"tractor_cg": "tractor_cg", "trailer_cg": "trailer_cg", "front_axle": f"{front}_center",
+                "rear_axle": f"{rear}_center"}
+        base = dict(bodies=i64([m.body(n).id for n in PICK_BODIES]), sites_mat=i64([m.site(site[n]).id for n in PICK_MAT]),
+                    sites_pos=i64([m.site(site[n]).id for n in PICK_POS]), trailer=self.trailer)
         self.picks = Picks(wheel_bodies=i64([]), **base)
         self.picks_with_wheels = Picks(wheel_bodies=i64(veh.wheel_body), **base)

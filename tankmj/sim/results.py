@@ -9,14 +9,14 @@ the metrics a run stored in its log's ``run_status`` record, and for a log
 without them call :func:`run_metrics` on the log's own columns: one
 definition either way.
 
-Lift-off and rollover (issue 10, item 8): the first record at which a wheel's
+Lift-off and rollover: the first record at which a wheel's
 vertical force reaches 0 is the lift-off; its unit is the lifting wheel's
 (from the layout). Two values are reported, named for what they are:
 
 - ``rollover_threshold_liftoff_g``: that unit's |a_y| at the first lift-off
   (the thesis-style value: what ``docs/validation.md`` and the standard
-  manoeuvre's tables compare). ``rollover_threshold_g`` is an alias of it,
-  kept for the sweeps' tables and old results files;
+  manoeuvre's tables compare). ``rollover_threshold_g`` is an alias of it
+  (the sweeps' tables' name);
 - ``rollover_ay_peak_g``: the largest |a_y| of that unit from the start to the
   roll-over when the run goes on through the lift-off
   (``--set end.wheel_lift_off=false``), or to where it first falls back after
@@ -40,6 +40,17 @@ from ..vehicle.layout import WheelLayout
 __all__ = ["summarize", "run_metrics", "lift_off_index", "lift_off_cause", "LIFTOFF_KEY", "AY_PEAK_KEY"]
 LIFTOFF_KEY = "rollover_threshold_liftoff_g"
 AY_PEAK_KEY = "rollover_ay_peak_g"
+
+#: a wheel is locked at a longitudinal slip below this while the vehicle moves faster than
+#: :data:`LOCK_SPEED_KMH` (the braking metrics' ``wheels_locked`` and ``wheel_lock_max_s``)
+LOCK_SLIP = -0.9
+LOCK_SPEED_KMH = 5.0
+
+
+def locked_wheels(col: dict, kappa) -> np.ndarray:
+    """(n, w) True where a wheel is locked (:data:`LOCK_SLIP`, :data:`LOCK_SPEED_KMH`)."""
+    moving = np.asarray(col["speed_kmh"], float) > LOCK_SPEED_KMH
+    return (np.asarray(kappa, float) < LOCK_SLIP) & moving[:, None]
 
 
 def summarize(built, cols, lay, status, message, static_state, lift_state, records=False) -> dict:
@@ -113,9 +124,6 @@ def run_metrics(t, col: dict, lcol: dict, fz, kappa, layout, brake_start_s=None,
     return m
 
 
-#: a wheel is locked at a longitudinal slip below this while the vehicle moves faster than 5 km/h (as the
-#: braking metrics' ``wheels_locked``)
-LOCK_SLIP = -0.9
 
 
 def braking_control_metrics(t, col: dict, kappa, m: dict) -> dict:
@@ -124,8 +132,7 @@ def braking_control_metrics(t, col: dict, kappa, m: dict) -> dict:
     ``stopping_distance_m``, the braking distance (``m["braking_distance_m"]``) when the run braked to a
     stop (to 1 m/s, where the braking metrics end; else None)."""
     t = np.asarray(t, float)
-    moving = np.asarray(col["speed_kmh"], float) > 5.0
-    locked = (np.asarray(kappa) < LOCK_SLIP) & moving[:, None]
+    locked = locked_wheels(col, kappa)
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     longest = 0
     for w in range(locked.shape[1]):
@@ -240,8 +247,7 @@ def _manoeuvre_metrics(t, col, fz, kappa, lay: WheelLayout, brake_start_s) -> di
         if np.isfinite(off).any():
             out["offtracking_peak_m"] = float(np.nanmax(np.abs(off)))
             out["offtracking_end_m"] = float(off[np.isfinite(off)][-1])
-    moving = speed > 5.0
-    locked = (np.asarray(kappa, float) < -0.9) & moving[:, None]
+    locked = locked_wheels(col, kappa)
     out["wheels_locked"] = [n for n, k in zip(lay.wheel_names, locked.any(0)) if k]
     if brake_start_s is not None:
         t_b = brake_start_s

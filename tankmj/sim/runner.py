@@ -37,9 +37,10 @@ import numpy as np
 
 from ..errors import RunTimeout
 from .build import Built, build, mode_records
-from .derive import LIQUID_FIELDS, VEHICLE_FIELDS, derive, one_run, slosh_fields, trailer_roll_plane
+from .derive import LIQUID_FIELDS, derive, one_run, slosh_fields, trailer_roll_plane, vehicle_fields
 from .kernel.state import EndCode
 from .layout import Layout
+from .overload import apply_overload
 from .results import static_tyre_metrics, summarize
 from .scenario import Scenario
 from .slots import Slots
@@ -65,9 +66,6 @@ class Deadline:
         self.limit_s = float(limit_s)
         self.start = time.monotonic() if start is None else float(start)
         self.at = self.start + self.limit_s
-
-    def passed(self) -> bool:
-        return time.monotonic() > self.at
 
     def excuse(self, seconds: float):
         """Not count ``seconds`` (a run's first step: where a fresh process loads, or on a cold numba cache
@@ -265,7 +263,7 @@ class SlotRunner:
         if h.built.body is not None:  # the liquid body it carried (the equivalent model at rest)
             r["liquid_body"] = h.built.body.to_dict()
         r.update(timing)
-        self._emit(h.j, r)
+        self._emit(h.j, apply_overload(h.built.scn, r))  # overloaded at rest: its own status
 
     def _drain(self):
         while self.pending:
@@ -443,7 +441,7 @@ def run_one(scn: Scenario, out=None, progress=None, records: bool = False, deadl
                                     "slosh": veh.slosh.to_dict() if veh.slosh is not None else None,
                                     "liquid_body": built.body.to_dict() if built.body is not None else None,
                                     "layout": lay.as_dict()})
-        writer = RunWriter(log, scn.liquid, table, tank, lay, veh, (VEHICLE_FIELDS, LIQUID_FIELDS + slosh_fields(veh.slosh)))
+        writer = RunWriter(log, scn.liquid, table, tank, lay, veh, (vehicle_fields(scn), LIQUID_FIELDS + slosh_fields(veh.slosh)))
     # a logged run: the objects made so far (the modules, the tables, the vehicle) out of the collector's way
     # while the writer thread allocates; a full collection walked them all, ~75 ms holding the GIL (the
     # run's thread waits for it between its compiled calls), about one logged run in ten. Not when the

@@ -370,7 +370,7 @@ def scenario_from_dict(data: dict, base_dir: str | Path | None = None, name: str
         "tank", tank, base, allowed_t, suffix=(".toml", *MESH_SUFFIXES))
 
     fills = None
-    if isinstance(d.get("fill"), list):  # one fill per compartment (issue 13 part 3)
+    if isinstance(d.get("fill"), list):  # one fill per compartment
         fills = tuple(_num({"fill": v}, "fill", 0.0, 1.0) for v in d["fill"])
         from ..liquid.compartments import check_fills
         from ..tank.configs import resolve

@@ -24,7 +24,7 @@ from ..vehicle.model import table_arrays
 from .kernel import control
 from ..vehicle import road as RD
 from .kernel.loop import slot_loop
-from .kernel.state import Kernel, MuJoCo, new_gathered, new_records, new_slot_control
+from .kernel.state import Failure, Kernel, MuJoCo, new_gathered, new_records, new_slot_control
 from .layout import Layout
 
 
@@ -215,8 +215,8 @@ class Slots:
         self.kernel.state.active[s] = 0
 
     def failure(self, s: int) -> str:
-        """Why slot ``s``'s run failed (:data:`tankmj.vehicle.native.FAILURES`)."""
-        return N.FAILURES.get(int(self.kernel.state.failed[s]), "diverged")
+        """Why slot ``s``'s run failed (:class:`tankmj.sim.kernel.state.Failure`)."""
+        return Failure(int(self.kernel.state.failed[s])).message or "diverged"
 
     def run(self, max_rec: int, max_steps: int, every: int, records, picks) -> int:
         """One call of the slot loop (:func:`tankmj.sim.kernel.loop.slot_loop`) into ``records``, on

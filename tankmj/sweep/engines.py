@@ -116,7 +116,6 @@ def batch(jobs, on_result, workers, ctl: Control):
     validated first; if the batch still fails as a whole, the runs without a row are run again one by one,
     so a failure is only the failing run's row."""
     from ..sim.runner import run_many
-    from ..sim.overload import apply_overload
 
     scns = []
     for j in jobs:
@@ -132,8 +131,7 @@ def batch(jobs, on_result, workers, ctl: Control):
     emitted = set()
 
     def emit(k, r):
-        j, sc = scns[k]
-        r = apply_overload(sc, r)
+        j, _ = scns[k]
         emitted.add(k)
         on_result({"run_id": j["run_id"], "status": r["status"], "message": r["message"], "wall_s": r["wall_s"],
                    "simulated_s": r["simulated_s"], "metrics": r["metrics"]})

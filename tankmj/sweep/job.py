@@ -77,7 +77,6 @@ def run_job(job: dict) -> dict:
         from ..errors import RunTimeout
         from ..sim import runner
         from ..sim.scenario import scenario_from_dict
-        from ..sim.overload import apply_overload
 
         t = job.get("timeout_s")
         deadline = runner.Deadline(t) if t is not None else None
@@ -99,7 +98,6 @@ def run_job(job: dict) -> dict:
                 return retry_result(job["run_id"], _why(e))
             row.update(status="failed", message=str(e))
             return row
-        res = apply_overload(scn, res)
         row.update(status=res["status"], message=res["message"], wall_s=res["wall_s"],
                    simulated_s=res["simulated_s"], metrics=res["metrics"])
         return row

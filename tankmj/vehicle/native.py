@@ -61,7 +61,9 @@ def _library():
 
 
 _LIB = _library()
-#: the C entry points of mj_step1, mj_step2 (addresses: arguments of the compiled loop, so it caches)
+#: the C entry points of mj_step1, mj_step2 (addresses: arguments of the compiled loop, so it caches),
+#: at :data:`F_STEP1`, :data:`F_STEP2`
+F_STEP1, F_STEP2 = 0, 1
 FUNCS = np.array([ctypes.cast(_LIB.mj_step1, ctypes.c_void_p).value,
                   ctypes.cast(_LIB.mj_step2, ctypes.c_void_p).value], dtype=np.int64)
 
@@ -180,14 +182,6 @@ def bad_count(a, bad):
     for k in bad:
         c += w[2 * k + 1]
     return c
-
-
-#: what ``state.failed`` says (1: the kernel found a non-finite state; 2: MuJoCo's divergence counters rose)
-FAILURES = {1: "the state is not finite", 2: ("MuJoCo reported unstable accelerations and reset the state (a time "
-                                              "step too large for the stiffest force, or an absurd load)"),
-            3: ("a slosh mode left the range the dynamic liquid follows (its slope moving as fast as a 45 deg "
-                "swing each way: |s'| > omega); the linear slosh model does not hold here, e.g. baffled bays whose "
-                "mode couples unstably with the vehicle: liquid_model = \"kineto_static\" runs it")}
 
 
 def entry(dispatcher, args):

@@ -229,7 +229,7 @@ class State(NamedTuple):
     (m), its amplitude weighted by its compartment's share of the liquid frac (s - s_ks), and s_ks held over
     the step it last advanced (columns ``SL_*``); ``acc_prev`` (n, LP_N) the liquid's drives the step before
     (columns ``LP_*``; 0 after a reset); ``eig_a``, ``eig_v`` (n, 3, 3) the liquid inertia's eigen-decomposition
-    (scratch); ``active``, ``failed`` (n,) int8 (``failed``: :data:`tankmj.vehicle.native.FAILURES`)."""
+    (scratch); ``active``, ``failed`` (n,) int8 (``failed``: :class:`tankmj.sim.kernel.state.Failure`)."""
 
     tyre: np.ndarray
     steer_int: np.ndarray

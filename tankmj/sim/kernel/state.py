@@ -4,7 +4,7 @@ sizes are data, so one compiled loop serves every vehicle layout, compartment co
 - :class:`Kernel`: what a step needs: the force kernel's :class:`~tankmj.vehicle.physics.Index`,
   :class:`~tankmj.vehicle.physics.Params`, :class:`~tankmj.vehicle.physics.Inputs`,
   :class:`~tankmj.vehicle.physics.State`, the liquid :class:`~tankmj.vehicle.physics.Tables`,
-  :class:`MuJoCo` (each slot's MjModel/MjData addresses) and the road (:class:`.road.Road`);
+  :class:`MuJoCo` (each slot's MjModel/MjData addresses) and the road (:class:`tankmj.vehicle.road.Road`);
 - :class:`Gathered`: the slots' MuJoCo state copied out at records and at the end of a call (what the
   records, the end checks and the Python between calls read);
 - :class:`Picks`: which bodies and sites a record takes;
@@ -36,6 +36,30 @@ class EndCode(IntEnum):
     SETTLED = 8  # the settling is over (own step 0 next): Python takes the static state, resets the damping
     LAST = 9  # the run's last input step taken, not a record step: completed with the records it has
     FAILED = 10  # not finite, or MuJoCo's divergence counters rose (``State.failed`` says which)
+
+
+class Failure(IntEnum):
+    """Why a slot's run failed (``State.failed``; 0: it has not), set by :func:`tankmj.sim.kernel.step.steps`."""
+
+    NONE = 0
+    NOT_FINITE = 1  # the force kernel found a non-finite state (unstepped)
+    DIVERGED = 2  # MuJoCo's divergence counters rose: it reset the state
+    SLOSH = 3  # a slosh mode left the range the dynamic liquid follows (physics.slosh_out_of_range)
+
+    @property
+    def message(self) -> str:
+        return _FAILURE_MESSAGES[self]
+
+
+_FAILURE_MESSAGES = {
+    Failure.NONE: "",
+    Failure.NOT_FINITE: "the state is not finite",
+    Failure.DIVERGED: ("MuJoCo reported unstable accelerations and reset the state (a time step too large for the "
+                       "stiffest force, or an absurd load)"),
+    Failure.SLOSH: ("a slosh mode left the range the dynamic liquid follows (its slope moving as fast as a 45 deg "
+                    "swing each way: |s'| > omega); the linear slosh model does not hold here, e.g. baffled bays whose "
+                    "mode couples unstably with the vehicle: liquid_model = \"kineto_static\" runs it"),
+}
 
 
 class MuJoCo(NamedTuple):
@@ -77,6 +101,16 @@ def new_gathered(n: int, nq: int, nv: int, nbody: int, nsite: int, nsens: int) -
     return Gathered(qpos=z((n, nq)), qvel=z((n, nv)), xpos=z((n, nbody, 3)), xquat=z((n, nbody, 4)),
                     site_xpos=z((n, nsite, 3)), site_xmat=z((n, nsite, 9)), subtree_com=z((n, nbody, 3)),
                     sensordata=z((n, nsens)))
+
+
+#: the order of :class:`Picks`' rows (``bodies``, ``sites_mat``, ``sites_pos``), as
+#: :class:`tankmj.sim.layout.Layout` fills them and the records' poses hold them
+PICK_BODIES = ("tractor", "trailer", "liquid")
+PICK_MAT = ("tractor_cg", "trailer_cg", "front_axle")
+PICK_POS = ("front_axle", "rear_axle")
+B_TRACTOR, B_TRAILER, B_LIQUID = range(len(PICK_BODIES))
+M_TRACTOR, M_TRAILER, M_FRONT_AXLE = range(len(PICK_MAT))
+P_FRONT_AXLE, P_REAR_AXLE = range(len(PICK_POS))
 
 
 class Picks(NamedTuple):

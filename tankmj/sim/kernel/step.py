@@ -2,7 +2,7 @@
 
 A step of slot ``s`` at its own step ``j`` (< 0: settling): the controllers write its inputs
 (:mod:`.control`), the force kernel computes every force from the current kinematics (the tyres on the
-slot's road, :mod:`.road`)
+slot's road, :mod:`tankmj.vehicle.road`)
 (:func:`tankmj.vehicle.physics.sim_forces`; a state that is not finite fails the slot, unstepped), then
 ``mj_step2`` integrates, the liquid's cg and inertia follow the accelerometer ``mj_step2`` just computed
 (:func:`tankmj.vehicle.physics.liquid_after_step`), and ``mj_step1`` makes the position- and
@@ -19,16 +19,15 @@ from numba import njit
 from ...vehicle import native as N
 from ...vehicle import physics as P
 from . import control
+from .state import Failure
 
-FAILED_NOT_FINITE = 1  # State.failed: the kernel found a non-finite state (tankmj.vehicle.native.FAILURES)
-FAILED_DIVERGED = 2  # MuJoCo's divergence counters rose: it reset the state
-FAILED_SLOSH = 3  # a slosh mode's slope left the range the dynamic liquid follows (physics.slosh_out_of_range)
+_NOT_FINITE, _DIVERGED, _SLOSH = int(Failure.NOT_FINITE), int(Failure.DIVERGED), int(Failure.SLOSH)
 
 
 @njit(inline="always")
 def steps(s, n, j0, K, C):
     """Up to ``n`` steps of slot ``s`` from its own step ``j0``; the number taken (fewer when it failed:
-    ``K.state.failed[s]`` says why)."""
+    ``K.state.failed[s]`` says why, a :class:`~.state.Failure`)."""
     st = K.state
     if st.active[s] == 0 or st.failed[s] != 0:
         return 0
@@ -41,16 +40,16 @@ def steps(s, n, j0, K, C):
     for j in range(n):
         control.step(s, j0 + j, dt, u, C, mj, K)
         if not P.sim_forces(s, ix, p, u, st, mj, tab, K.road):
-            st.failed[s] = FAILED_NOT_FINITE
+            st.failed[s] = _NOT_FINITE
             return j
-        N.call_md(fns[1], a[N.A_MODEL], a[N.A_DATA])
+        N.call_md(fns[N.F_STEP2], a[N.A_MODEL], a[N.A_DATA])
         P.liquid_after_step(s, ix, p, st, mj, tab)
         if p.liquid_model[s] == P.SLOSH and P.slosh_out_of_range(s, p, st):
-            st.failed[s] = FAILED_SLOSH
+            st.failed[s] = _SLOSH
             return j + 1
-        N.call_md(fns[0], a[N.A_MODEL], a[N.A_DATA])
+        N.call_md(fns[N.F_STEP1], a[N.A_MODEL], a[N.A_DATA])
         if N.bad_count(a, K.mj.bad) != w0:
-            st.failed[s] = FAILED_DIVERGED
+            st.failed[s] = _DIVERGED
             return j + 1
     return n
 
