@@ -174,6 +174,11 @@ class ConvexSection:
         """(A, Sh, Sv, Jhh, Jvv, Jhv) of the whole section."""
         return self._full.copy()
 
+    def end_piece_start(self) -> float:
+        """Where the boundary pieces that reach the section's right end (h max) begin, the earlier of the
+        lower and the upper chain's (h, m)."""
+        return float(min(self._lower[3][-1], self._upper[3][-1]))
+
     # --- profiles as functions ------------------------------------------------
     def _build_chains(self):
         """Sort the boundary pieces into lower/upper chains (functions of h) and right/left (of v)."""

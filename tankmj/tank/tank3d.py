@@ -60,9 +60,9 @@ class Tank:
         self.breaks = np.unique(np.concatenate([[-self.L / 2, 0.0, self.L / 2], xs]))
         # panels from here to the end are mapped x = L/2 - t^2: the contour pieces that reach the
         # end (where it has a vertical tangent) start here, on both chains
-        start = min(long._lower[3][-1], long._upper[3][-1])
+        start = long.end_piece_start()
         self.map_from = float(self.breaks[np.searchsorted(self.breaks, start - 1e-9)])
-        # compartments (issue 13 part 3): bulkhead and baffle stations (x, m, tank frame), and the x extent
+        # compartments: bulkhead and baffle stations (x, m, tank frame), and the x extent
         # this object integrates over (the whole tank, or one compartment: :meth:`compartment`)
         self.bulkheads: tuple = ()
         self.baffles: tuple = ()
@@ -139,7 +139,7 @@ class Tank:
         """Volume, first moments (3) and second moments about the origin (xx, yy, zz, xy, xz, yz)."""
         x, w = self.panel_nodes([], 24)
         zl, _, sy, sz = self.profile(x)
-        m = np.broadcast_to(self.roll._full, (len(x), 6))
+        m = np.broadcast_to(self.roll.full_moments(), (len(x), 6))
         return integrate_slices(x, w, zl, sy, sz, m)
 
     @property
