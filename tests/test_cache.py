@@ -297,7 +297,7 @@ def test_cli_cache_errors_are_one_line_exit_2(tmp_path):
 
 def test_numba_cache_lands_in_the_user_cache_not_the_package(tmp_path):
     start = time.time()
-    code = ("import os, numpy as np; import tankmj.vehicle.physics as K; "
+    code = ("import os, numpy as np; import tankmj.vehicle.liquid_step as K; "
             "print(os.environ['NUMBA_CACHE_DIR']); q = np.zeros(4); K.mat2quat(np.eye(3), q); print(q)")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
                        env=_env(TANKMJ_CACHE_DIR=tmp_path, NUMBA_CACHE_DIR=None))

@@ -13,7 +13,7 @@ from numba import njit
 from reference_tire import forces
 from tankmj.sim.slots import Slots
 from tankmj.vehicle import magic_formula as MF
-from tankmj.vehicle import physics
+from tankmj.vehicle import liquid_step, physics
 from tankmj.vehicle import road as RD
 from tankmj.vehicle.model import Vehicle
 from tankmj.vehicle.tire import default_tire, read_tir, tire_file
@@ -42,7 +42,7 @@ def test_sym_eig3_matches_numpy():
             w, Q = np.linalg.eigh(A0)
             A0 = Q @ np.diag([w[0], w[0] * (1 + 1e-9), w[2]]) @ Q.T
         A, V = A0.copy(), np.empty((3, 3))
-        physics.sym_eig3(A, V)
+        liquid_step.sym_eig3(A, V)
         np.testing.assert_allclose(np.sort(np.diag(A)), np.linalg.eigvalsh(A0), rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(V @ np.diag(np.diag(A)) @ V.T, A0, atol=1e-10 * np.abs(A0).max())
         assert np.linalg.det(V) == pytest.approx(1.0, abs=1e-12)
@@ -58,7 +58,7 @@ def test_mat2quat_matches_mujoco():
         R = np.empty(9)
         mujoco.mju_quat2Mat(R, q0)
         q = np.empty(4)
-        physics.mat2quat(R.reshape(3, 3), q)
+        liquid_step.mat2quat(R.reshape(3, 3), q)
         assert min(np.abs(q - q0).max(), np.abs(q + q0).max()) < 1e-12
 
 

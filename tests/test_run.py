@@ -172,7 +172,7 @@ def test_mujocos_reset_after_a_divergence_is_a_diverged_run(capsys):
 def test_braking_with_liquid_moves_little_with_the_time_step():
     """Thesis case 2 (T5 half full of liquid, 30 psi stop in a slight turn, ends at a wheel lift-off) at 1 and 2 ms:
     the lift-off at the same record and the trailer LTR there within 0.3 %. With the kineto-static liquid's cg
-    updated in the forces (two steps late: physics.liquid_after_step) the two differed by 1.2 %."""
+    updated in the forces (two steps late: liquid_step.liquid_after_step) the two differed by 1.2 %."""
     res = {dt: run_one(load_scenario(SCEN / "thesis" / "case2_T5_brake30.toml", [f"timestep_s={dt}"])) for dt in (1e-3, 2e-3)}
     a, b = res[1e-3], res[2e-3]
     assert a["status"] == b["status"] == "wheel_lift_off"

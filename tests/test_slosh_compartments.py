@@ -32,7 +32,7 @@ from tankmj.sim.build import build
 from tankmj.sim.runner import run_one
 from tankmj.sim.scenario import load_scenario
 from tankmj.tank.configs import config as load_config
-from tankmj.vehicle import physics as P
+from tankmj.vehicle import liquid_step as L
 from tankmj.vehicle.physics import n_modes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -70,7 +70,7 @@ def test_three_compartments_lane_change_keeps_the_liquid_mass():
         step(veh)
     assert float(veh.model.body_mass[b]) == m0 == pytest.approx(M, rel=1e-12)
     assert float(veh.model.body_subtreemass[0]) == sub0
-    e = veh.state.slosh[0, :, P.SL_S] - veh.state.slosh[0, :, P.SL_KS]
+    e = veh.state.slosh[0, :, L.SL_S] - veh.state.slosh[0, :, L.SL_KS]
     assert np.all(np.abs(e[1::2]) > 1e-4)  # every compartment's lateral mode is ringing
     # the whole run: the kineto-static liquid against the dynamic one, per compartment fields
     sl, ks = _run(*C3, SLOSH, "duration_s=4"), _run(*C3, "duration_s=4")
@@ -86,9 +86,9 @@ def test_three_compartments_lane_change_keeps_the_liquid_mass():
 @njit(cache=False)
 def _free(prm, sl, f, n, out):
     for i in range(n):
-        P.slosh_step(0, prm, sl, f[0] / f[2], f[1] / f[2], f[0] / f[2], f[1] / f[2])
+        L.slosh_step(0, prm, sl, f[0] / f[2], f[1] / f[2], f[0] / f[2], f[1] / f[2])
         for k in range(sl.shape[0]):
-            out[i, k, 0], out[i, k, 1] = sl[k, P.SL_S] - sl[k, P.SL_KS], sl[k, P.SL_V]
+            out[i, k, 0], out[i, k, 1] = sl[k, L.SL_S] - sl[k, L.SL_KS], sl[k, L.SL_V]
 
 
 def test_each_compartments_modes_ring_free_at_their_frequency_and_keep_their_energy():
@@ -98,8 +98,8 @@ def test_each_compartments_modes_ring_free_at_their_frequency_and_keep_their_ene
     dt = float(prm.dt[0])  # sl_T is the vehicle's step's transition
     n = round(30.0 / dt)
     for i in range(6):
-        sl = np.zeros((6, P.SL_N))
-        sl[i, P.SL_S] = 0.05
+        sl = np.zeros((6, L.SL_N))
+        sl[i, L.SL_S] = 0.05
         out = np.zeros((n, 6, 2))
         _free(prm, sl, np.array([0.0, 0.0, -G]), n, out)
         e, v = out[:, i, 0], out[:, i, 1]
@@ -133,7 +133,7 @@ def _main_two_mode_step(p, sl, fx, fy, fz):
 @njit(cache=False)
 def _one_step(prm, sl, f, out):
     p, q = f[0] / f[2], f[1] / f[2]
-    a, b = P.slosh_step(0, prm, sl, p, q, p, q)
+    a, b = L.slosh_step(0, prm, sl, p, q, p, q)
     out[0], out[1] = a, b
 
 
@@ -142,7 +142,7 @@ def test_one_compartment_is_mains_two_mode_slosh():
     prm = veh.params
     assert n_modes(prm) == 2 and tuple(prm.sl_w[0]) == veh.slosh.share and tuple(prm.sl_frac[0]) == (1.0, 1.0)
     rng = np.random.default_rng(13)
-    sl_new = np.zeros((2, P.SL_N))
+    sl_new = np.zeros((2, L.SL_N))
     sl_old = np.zeros((2, 5))
     out = np.zeros(2)
     for _ in range(2000):
@@ -151,7 +151,7 @@ def test_one_compartment_is_mains_two_mode_slosh():
         sp, sq, F = _main_two_mode_step(prm, sl_old, *f)
         assert abs(out[0] - sp) <= 1e-12 * max(1.0, abs(sp)) and abs(out[1] - sq) <= 1e-12 * max(1.0, abs(sq))
         assert np.allclose(sl_new[:, :5], sl_old, rtol=1e-12, atol=1e-15)
-        Fn = [-prm.sl_mass[0, k] * prm.sl_phi[0, k] * prm.sl_J[0, k] * sl_new[k, P.SL_A] for k in range(2)]
+        Fn = [-prm.sl_mass[0, k] * prm.sl_phi[0, k] * prm.sl_J[0, k] * sl_new[k, L.SL_A] for k in range(2)]
         assert np.allclose(Fn, F, rtol=1e-12, atol=0)
 
 
@@ -172,7 +172,7 @@ def test_a_tank_declared_as_one_compartment_runs_as_the_plain_tank():
     # the longitudinal mode (0.107 Hz, 2 % damping) still rings from the first step of the settling, where
     # the accelerometer reads ~1e-16 (the vehicle is released in free fall) and its sign decides whether the
     # liquid reads the table at that noise's slopes: +8e-16 for the plain tank, -6e-17 for this one
-    # (physics.liquid_after_step); 2.2 % apart at 4 s
+    # (liquid_step.liquid_after_step); 2.2 % apart at 4 s
     assert x[0] == pytest.approx(y[0], rel=0.05)
 
 

@@ -158,7 +158,7 @@ def parked_ringing():
     from stepping import step
     from tankmj.sim.build import build
     from tankmj.sim.scenario import load_scenario
-    from tankmj.vehicle import physics as P
+    from tankmj.vehicle import liquid_step as L
 
     scn = load_scenario(LANE, ['liquid_model="slosh"', "slosh_damping_ratio=0.0", "speed_kmh=0", "hold_speed=false",
                                "timestep_s=5e-4"])
@@ -169,7 +169,7 @@ def parked_ringing():
     dt = veh.model.opt.timestep
     step(veh, round(3.0 / dt))
     veh.state.slosh[0] = 0.0
-    veh.state.slosh[0, 1, P.SL_S] = 0.05
+    veh.state.slosh[0, 1, L.SL_S] = 0.05
     tr = veh.model.body("trailer").id
     n = round(60.0 / dt)
     roll = np.empty(n)

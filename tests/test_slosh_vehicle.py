@@ -1,6 +1,6 @@
 """The dynamic liquid in the vehicle (liquid_model = "slosh", issue 13 part 2; docs/slosh.md "In the vehicle").
 
-- the modes' oscillator, the kernel's own compiled step (physics.slosh_step), rings at omega and keeps
+- the modes' oscillator, the kernel's own compiled step (liquid_step.slosh_step), rings at omega and keeps
   its energy undamped, loses it at exp(-2 zeta omega t) damped, and settles on the kineto-static slope;
 - a slow steer (5 s ramp) gives the kineto-static LTR peak within 2 %; the ISO lane change differs;
 - a free oscillation in a parked vehicle whose tank is held (suspension and fifth wheel stiffened 100x,
@@ -26,6 +26,7 @@ from tankmj.liquid.models import LiquidModel
 from tankmj.sim.build import build
 from tankmj.sim.runner import run_one
 from tankmj.sim.scenario import load_scenario
+from tankmj.vehicle import liquid_step as L
 from tankmj.vehicle import physics as P
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,19 +36,19 @@ LANE = ROOT / "scenarios/standard/lane_change.toml"
 @njit(cache=False)
 def _ring(prm, sl, f, n, out):
     for i in range(n):
-        P.slosh_step(0, prm, sl, f[0] / f[2], f[1] / f[2], f[0] / f[2], f[1] / f[2])
-        out[i, 0], out[i, 1] = sl[1, P.SL_S], sl[1, P.SL_V]
+        L.slosh_step(0, prm, sl, f[0] / f[2], f[1] / f[2], f[0] / f[2], f[1] / f[2])
+        out[i, 0], out[i, 1] = sl[1, L.SL_S], sl[1, L.SL_V]
 
 
 def _oscillator(omega, zeta, dt, n, s0=0.05, fy=0.0):
     prm = P.new_params(1, 1, 2)
     for k in range(2):
-        prm.sl_T[0, k] = P.slosh_transition(omega, zeta, dt)
+        prm.sl_T[0, k] = L.slosh_transition(omega, zeta, dt)
         prm.sl_w2[0, k] = omega * omega
         prm.sl_c[0, k] = 2 * zeta * omega
     prm.sl_phi[0] = 1.0
-    sl = np.zeros((2, P.SL_N))
-    sl[1, P.SL_S] = s0
+    sl = np.zeros((2, L.SL_N))
+    sl[1, L.SL_S] = s0
     out = np.zeros((n, 2))
     _ring(prm, sl, np.array([0.0, fy, -9.80665]), n, out)
     return out
@@ -139,12 +140,12 @@ def test_free_oscillation_of_a_held_tank_rings_at_the_lateral_frequency():
     dt = veh.model.opt.timestep
     step(veh, round(2.0 / dt))
     veh.state.slosh[0] = 0.0
-    veh.state.slosh[0, 1, P.SL_S] = 0.05  # released from a tilted surface
+    veh.state.slosh[0, 1, L.SL_S] = 0.05  # released from a tilted surface
     n = round(30.0 / dt)
     e = np.empty(n)
     for i in range(n):
         step(veh)
-        e[i] = veh.state.slosh[0, 1, P.SL_S] - veh.state.slosh[0, 1, P.SL_KS]
+        e[i] = veh.state.slosh[0, 1, L.SL_S] - veh.state.slosh[0, 1, L.SL_KS]
     X = np.abs(np.fft.rfft((e - e.mean()) * np.hanning(n), 16 * n))
     f = np.fft.rfftfreq(16 * n, dt)
     band = (f > 0.05) & (f < 3.0)
@@ -286,13 +287,13 @@ def test_parked_vehicle_rings_at_the_coupled_roll_slosh_frequencies():
     dt = veh.model.opt.timestep
     step(veh, round(3.0 / dt))  # 3 s settling
     veh.state.slosh[0] = 0.0
-    veh.state.slosh[0, 1, P.SL_S] = 0.05
+    veh.state.slosh[0, 1, L.SL_S] = 0.05
     tr = veh.model.body("trailer").id
     n = round(60.0 / dt)  # 60 s of ringing
     rec = np.empty((n, 2))
     for i in range(n):
         step(veh)
-        rec[i] = (_roll_angle(veh.data.xmat[tr]), veh.state.slosh[0, 1, P.SL_S] - veh.state.slosh[0, 1, P.SL_KS])
+        rec[i] = (_roll_angle(veh.data.xmat[tr]), veh.state.slosh[0, 1, L.SL_S] - veh.state.slosh[0, 1, L.SL_KS])
     f_roll, f_mode = _peaks(rec[:, 0], dt), _peaks(rec[:, 1], dt)
     np.testing.assert_allclose(f_roll, f_mode, rtol=0.005)  # one pair of modes in both signals
     kz = default_tire().vertical_stiffness
@@ -348,7 +349,7 @@ def test_a_slosh_mode_out_of_range_ends_the_run_as_diverged():
     mode moves as fast as a 45 deg swing each way (|s'| > omega), with no metrics, where it completed with a
     3 m spike of the liquid's cg. (The scenario as it is still ends as a wheel lift-off at 1.42 s, in the
     spike, before the mode runs away: the strict xfail below.)"""
-    from tankmj.vehicle.physics import SLOSH_MAX_AMPLITUDE
+    from tankmj.vehicle.liquid_step import SLOSH_MAX_AMPLITUDE
 
     scn = load_scenario(ROOT / "scenarios/standard/straight_braking_compartments.toml",
                         [f"tank={ROOT / 'docs/examples/T3_two_baffles.toml'}", "fill=0.5", 'liquid_model="slosh"',

@@ -1,6 +1,6 @@
 """One step of the liquid for the FMU, compiled: the vehicle kernel's own liquid laws on one tank.
 
-:func:`liquid_step` advances the slosh modes over a communication step (:func:`tankmj.vehicle.physics.slosh_step`,
+:func:`liquid_step` advances the slosh modes over a communication step (:func:`tankmj.vehicle.liquid_step.slosh_step`,
 the exact transition with the kineto-static slopes held: the FMU's inputs are held over a step), reads the
 liquid table at the effective slopes (:func:`tankmj.liquid.lookup.lookup_into`) and computes the modes'
 reaction on the liquid (the vehicle kernel's ``slosh_reaction``, on a one-body view whose tank frame is the
@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from ..liquid.lookup import lookup_into
+from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
 
 # the out array of liquid_step (the FMU's outputs in their order, tankmj.fmu.slave.OUTPUTS): force (3), moment (3),
@@ -40,14 +41,14 @@ def liquid_step(dyn, mass, p, st, ix, mj, tP, tQ, tiP, tiQ, tC, p_max, q_max, sg
     gx, gy = fx, fy
     if dyn != 0:
         hp, hq = fx / fz, fy / fz
-        sp, sq = P.slosh_step(0, p, sl, hp, hq, hp, hq)
+        sp, sq = L.slosh_step(0, p, sl, hp, hq, hp, hq)
         gx, gy = sp * fz, sq * fz
     liq = st.liq[0]
     lookup_into(tP, tQ, tiP, tiQ, tC, p_max, q_max, sgn_p, sgn_q, p_shift, gx, gy, fz, liq)
     for k in range(6):
         mj.xfrc[0, k] = 0.0
     if dyn != 0:
-        P.slosh_reaction(0, ix, p, st, mj)
+        L.slosh_reaction(0, ix, p, st, mj)
     Fx, Fy, Fz = mass * fx, mass * fy, mass * fz
     cx, cy, cz = liq[0], liq[1], liq[2]
     r = mj.xfrc[0]
@@ -65,9 +66,9 @@ def liquid_step(dyn, mass, p, st, ix, mj, tP, tQ, tiP, tiQ, tC, p_max, q_max, sg
     for k in range(6):
         out[O_I + k] = liq[3 + k]
     for k in range(2):
-        out[O_S + k] = sl[k, P.SL_S] - sl[k, P.SL_KS]
-        out[O_V + k] = sl[k, P.SL_V]
-        out[O_D + k] = sl[k, P.SL_D]
+        out[O_S + k] = sl[k, L.SL_S] - sl[k, L.SL_KS]
+        out[O_V + k] = sl[k, L.SL_V]
+        out[O_D + k] = sl[k, L.SL_D]
 
 
 def one_body_views() -> P.Views:

@@ -13,6 +13,7 @@ from ..errors import TankmjError
 from ..liquid.slosh import VehicleSlosh
 from ..liquid.solve import G, body_force
 from ..liquid.table import TableArrays
+from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
 from .kernel import N_OUT, liquid_step, one_body_views
 
@@ -58,7 +59,7 @@ class FmuLiquid:
             if modes.n_modes != 2:
                 raise TankmjError("liquid_model", f"the FMU carries one pair of slosh modes, got {modes.n_modes}")
             for rec in (self.p, self.p0):
-                P.set_slosh_params(rec, 0, modes, self.zeta, None)
+                L.set_slosh_params(rec, 0, modes, self.zeta, None)
             self.p0.sl_T[0] = (1.0, 0.0, 0.0, 1.0)  # the identity: re-read the modes at new inputs
         self.out = np.zeros(N_OUT)
         # the initial state: the liquid at rest in the tank at rest (the modes at the static slopes)
@@ -78,13 +79,13 @@ class FmuLiquid:
         (m/s^2, rad); with ``advance`` after a step of ``step`` s with these inputs held."""
         f = body_force(ax / G, ay / G, roll, pitch)
         fx, fy, fz = G * float(f[0]), G * float(f[1]), G * float(f[2]) - az
-        if not fz < -P.MIN_BODY_FORCE_Z:  # no downward body force: the liquid keeps its last state
+        if not fz < -L.MIN_BODY_FORCE_Z:  # no downward body force: the liquid keeps its last state
             fx, fy, fz = self._f
         self._f = fx, fy, fz
         adv = bool(advance and self.dyn and step > 0)
         if adv and step != self._dt:
             for k, w in enumerate(self.modes.omega_rad_s):
-                self.p.sl_T[0, k] = P.slosh_transition(w, self.zeta, step)
+                self.p.sl_T[0, k] = L.slosh_transition(w, self.zeta, step)
             self._dt = step
         a = self._args
         self._step(self.dyn, a[0], self.p if adv else self.p0, *a[2:], fx, fy, fz, self.out)

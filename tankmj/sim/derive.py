@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import metrics
 from ..liquid.models import LiquidModel
+from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
 from .kernel.state import Records
 
@@ -118,23 +119,23 @@ def derive(R: Records, s: int, k0: int, k1: int, built, lay, every: int) -> Colu
     npair = 1 if modes is None else modes.n_modes // 2  # the run's own mode records (a slot may hold more)
     for k, c in enumerate("xy"):
         if npair == 1:
-            lcol[f"slosh_{c}"] = sm[:, k, P.SL_S] - sm[:, k, P.SL_KS]
-            lcol[f"slosh_cg_{c}_m"] = sm[:, k, P.SL_D]
+            lcol[f"slosh_{c}"] = sm[:, k, L.SL_S] - sm[:, k, L.SL_KS]
+            lcol[f"slosh_cg_{c}_m"] = sm[:, k, L.SL_D]
             continue
-        lcol[f"slosh_{c}"] = sm[:, k:2 * npair:2, P.SL_E].sum(axis=1)
-        lcol[f"slosh_cg_{c}_m"] = sm[:, k:2 * npair:2, P.SL_D].sum(axis=1)
+        lcol[f"slosh_{c}"] = sm[:, k:2 * npair:2, L.SL_E].sum(axis=1)
+        lcol[f"slosh_cg_{c}_m"] = sm[:, k:2 * npair:2, L.SL_D].sum(axis=1)
         for j in range(npair):  # per compartment, c1 ... rear to front (names: slosh_fields)
-            lcol[f"slosh_{c}_c{j + 1}"] = sm[:, 2 * j + k, P.SL_S] - sm[:, 2 * j + k, P.SL_KS]
-            lcol[f"slosh_cg_{c}_c{j + 1}_m"] = sm[:, 2 * j + k, P.SL_D]
+            lcol[f"slosh_{c}_c{j + 1}"] = sm[:, 2 * j + k, L.SL_S] - sm[:, 2 * j + k, L.SL_KS]
+            lcol[f"slosh_cg_{c}_c{j + 1}_m"] = sm[:, 2 * j + k, L.SL_D]
     surface = None
     if built.liquid:
         surface = -accel.copy()
         if built.liquid_model == LiquidModel.SLOSH:  # the surface tilts with the modes' effective slopes
             w = np.asarray(modes.weights)
-            d = w * (sm[:, :len(w), P.SL_S] - sm[:, :len(w), P.SL_KS])
+            d = w * (sm[:, :len(w), L.SL_S] - sm[:, :len(w), L.SL_KS])
             down = surface[:, 2] < 0
-            slope_x = sm[:, 0, P.SL_KS] + d[:, 0::2].sum(axis=1)
-            slope_y = sm[:, 1, P.SL_KS] + d[:, 1::2].sum(axis=1)
+            slope_x = sm[:, 0, L.SL_KS] + d[:, 0::2].sum(axis=1)
+            slope_y = sm[:, 1, L.SL_KS] + d[:, 1::2].sum(axis=1)
             surface[down, 0] = slope_x[down] * surface[down, 2]
             surface[down, 1] = slope_y[down] * surface[down, 2]
     return Columns(t=(step + 1) * dt, vehicle=col, liquid=lcol, diag=diag, surface_force=surface,

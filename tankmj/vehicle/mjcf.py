@@ -160,7 +160,7 @@ def generate(p: Params | None = None, liquid_mass_kg: float = 33107.0, liquid_cg
     L.append('    <accelerometer name="trailer_accel" site="trailer_cg"/>')
     L.append(f'    <accelerometer name="front_axle_accel" site="{p.axles[0].name}_center"/>')
     L.append('    <framequat name="tank_quat" objtype="site" objname="tank_origin"/>')
-    # the liquid's drives (tankmj.vehicle.physics.liquid_after_step): the tank's angular velocity (tank frame)
+    # the liquid's drives (tankmj.vehicle.liquid_step.liquid_after_step): the tank's angular velocity (tank frame)
     # and angular acceleration (world frame), the trailer roll centre's acceleration (world frame, less gravity)
     L.append('    <gyro name="tank_gyro" site="tank_origin"/>')
     L.append('    <frameangacc name="tank_angacc" objtype="site" objname="tank_origin"/>')

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import TankmjError
 from ..liquid.models import LiquidDrive, LiquidModel
+from . import liquid_step as L
 from . import physics as P
 from .layout import SIDES, WheelLayout
 from .magic_formula import C, coef_vector
@@ -317,7 +318,7 @@ class Vehicle:
         m = self.model
         x_tank = float(m.body_pos[self.liquid_body][0])  # the tank origin in the trailer's frame
         x_rc = float(m.site_pos[self.index.rc_site][0])
-        P.set_liquid_body_params(self.params, 0, body, drive, use_body, float(m.body_mass.sum()), x_tank - x_rc)
+        L.set_liquid_body_params(self.params, 0, body, drive, use_body, float(m.body_mass.sum()), x_tank - x_rc)
         self.equivalent = body if (use_body and body is not None) else None
         self.liquid_drive = LiquidDrive(drive)
 
@@ -343,7 +344,7 @@ class Vehicle:
         self.params = prm = P.with_modes(prm, n)  # the kernel's records hold this vehicle's count
         self.state = P.with_modes(self.state, n)
         prm.liquid_model[0] = self.liquid_model = LiquidModel.SLOSH
-        P.set_slosh_params(prm, 0, modes, z, float(prm.dt[0]), reaction)
+        L.set_slosh_params(prm, 0, modes, z, float(prm.dt[0]), reaction)
         self.slosh = modes
 
     # --- initial state ------------------------------------------------------------------------------

@@ -5,24 +5,25 @@ A step of slot ``s`` at its own step ``j`` (< 0: settling): the controllers writ
 slot's road, :mod:`.road`)
 (:func:`tankmj.vehicle.physics.sim_forces`; a state that is not finite fails the slot, unstepped), then
 ``mj_step2`` integrates, the liquid's cg and inertia follow the accelerometer ``mj_step2`` just computed
-(:func:`tankmj.vehicle.physics.liquid_after_step`), and ``mj_step1`` makes the position- and
+(:func:`tankmj.vehicle.liquid_step.liquid_after_step`), and ``mj_step1`` makes the position- and
 velocity-dependent fields current at the new state. A rise of MuJoCo's divergence counters fails the
 slot too (MuJoCo resets a diverged state and carries on with finite numbers: the counters are the only
 sign, DESIGN.md), and so does a slosh mode outside the range the dynamic liquid follows
-(:func:`tankmj.vehicle.physics.slosh_out_of_range`).
+(:func:`tankmj.vehicle.liquid_step.slosh_out_of_range`).
 """
 
 from __future__ import annotations
 
 from numba import njit
 
+from ...vehicle import liquid_step as L
 from ...vehicle import native as N
 from ...vehicle import physics as P
 from . import control
 
 FAILED_NOT_FINITE = 1  # State.failed: the kernel found a non-finite state (tankmj.vehicle.native.FAILURES)
 FAILED_DIVERGED = 2  # MuJoCo's divergence counters rose: it reset the state
-FAILED_SLOSH = 3  # a slosh mode's slope left the range the dynamic liquid follows (physics.slosh_out_of_range)
+FAILED_SLOSH = 3  # a slosh mode's slope left the range the dynamic liquid follows (liquid_step.slosh_out_of_range)
 
 
 @njit(inline="always")
@@ -44,8 +45,8 @@ def steps(s, n, j0, K, C):
             st.failed[s] = FAILED_NOT_FINITE
             return j
         N.call_md(fns[1], a[N.A_MODEL], a[N.A_DATA])
-        P.liquid_after_step(s, ix, p, st, mj, tab)
-        if p.liquid_model[s] == P.SLOSH and P.slosh_out_of_range(s, p, st):
+        L.liquid_after_step(s, ix, p, st, mj, tab)
+        if p.liquid_model[s] == L.SLOSH and L.slosh_out_of_range(s, p, st):
             st.failed[s] = FAILED_SLOSH
             return j + 1
         N.call_md(fns[0], a[N.A_MODEL], a[N.A_DATA])
