@@ -175,6 +175,40 @@ def test_slosh_response_matches_an_independent_integration(built, table, modes, 
     assert np.max(np.abs(r[f"F_{n}"] - F)) < 0.01 * np.abs(F).max()
 
 
+
+def test_slosh_modes_are_driven_at_their_masses_heights(built, modes):
+    """Each mode follows the body force at its mass's height, as in the vehicle kernel: at the tank-frame point
+    r = (0, 0, h) of a tank whose origin's body force is f_O, with angular velocity w and acceleration alpha,
+    f(r) = f_O - alpha x r - w x (w x r) (rigid-body kinematics, written out here with numpy's cross). Held
+    steps of alpha_x, alpha_y and omega_x from rest (no translation): each mode rings about its own slope
+    f_x(r) / f_z(r) (resp. f_y / f_z), so its amplitude (slope less that) is the damped oscillator's closed form
+    -s_ks exp(-zeta w t) (cos w_d t + zeta w / w_d sin w_d t) at every step (exact: the inputs are constant).
+    Driven at the tank origin both amplitudes would stay 0."""
+    with zipfile.ZipFile(built["slosh"]) as z:
+        cfg = json.loads(z.read("resources/tankmj_fmu.json"))
+    zeta = cfg["damping_ratio"]
+    t_end = 3.0
+    t = np.arange(0.0, t_end + H / 2, H)
+    alpha, omega = np.array([0.6, -5.0, 0.0]), np.array([0.5, 0.0, 0.0])  # (T3 50 %: masses at 0.004 m and 0.27 m)
+    names = ["alpha_x", "alpha_y", "alpha_z", "omega_x", "omega_y", "omega_z"]
+    sig = np.zeros(len(t), dtype=[("time", float), *((n, float) for n in names)])
+    sig["time"] = t
+    for n, v in zip(names, (*alpha, *omega)):
+        sig[n] = v
+    res = simulate_fmu(str(built["slosh"]), stop_time=t_end, step_size=H, output_interval=H, input=sig,
+                       output=["slosh_x", "slosh_y"])
+    f_o = np.array([0.0, 0.0, -G])
+    for k, n in enumerate("xy"):
+        r = np.array([0.0, 0.0, modes.height_m[k]])
+        f = f_o - np.cross(alpha, r) - np.cross(omega, np.cross(omega, r))
+        ks = f[k] / f[2]
+        w = modes.omega_rad_s[k]
+        wd, sig_ = w * math.sqrt(1 - zeta ** 2), zeta * w
+        tt = res["time"][1:]
+        expected = -ks * np.exp(-sig_ * tt) * (np.cos(wd * tt) + sig_ / wd * np.sin(wd * tt))
+        assert abs(ks) > 1e-3  # a drive that the origin's body force (0, 0, -g) does not have
+        np.testing.assert_allclose(res[f"slosh_{n}"][1:], expected, rtol=0, atol=1e-6 * abs(ks))
+
 def test_parameters_rebuild_the_liquid(built):
     sig, res = simulate(built["kineto_static"], lambda t: (0 * t, 0 * t, 0 * t, 0 * t, 0 * t),
                         start_values={"fill": 0.7})

@@ -1,7 +1,8 @@
 """One step of the liquid for the FMU, compiled: the vehicle kernel's own liquid laws on one tank.
 
-:func:`liquid_step` advances the slosh modes over a communication step (:func:`tankmj.vehicle.liquid_step.slosh_step`,
-the exact transition with the kineto-static slopes held: the FMU's inputs are held over a step), reads the
+:func:`liquid_step` advances the slosh modes over a communication step as the vehicle kernel does, each at the
+body force at its mass's height (:func:`tankmj.vehicle.liquid_step.drive_modes`, the exact transition with the
+drive held: the FMU's inputs are held over a step), reads the
 liquid table at the effective slopes (:func:`tankmj.liquid.lookup.lookup_into`) and computes the modes'
 reaction on the liquid (the vehicle kernel's ``slosh_reaction``, on a one-body view whose tank frame is the
 world). It then sums what the liquid does to the tank in the tank frame: the liquid's weight less its
@@ -31,17 +32,25 @@ N_OUT = 26
 
 
 @njit(cache=True)
-def liquid_step(dyn, mass, p, st, ix, mj, tP, tQ, tiP, tiQ, tC, p_max, q_max, sgn_p, sgn_q, p_shift, fx, fy, fz, out):
+def liquid_step(dyn, mass, p, st, ix, mj, tP, tQ, tiP, tiQ, tC, p_max, q_max, sgn_p, sgn_q, p_shift, fx, fy, fz,
+                al0, al1, al2, w0, w1, w2, out):
     """The liquid after a step (the modes advance over the step ``p.sl_T`` is the transition of) or, with
     ``p.sl_T`` the identity, at new inputs at the same time (the modes re-read about the new kineto-static
-    slopes); ``dyn`` 0: the kineto-static liquid (the modes are not touched). ``f`` the
-    body force per unit mass in the tank frame (m/s^2, fz < 0); ``mass`` the liquid's (kg). ``out``
-    (N_OUT): see the O_* offsets (N, N m about the tank origin, m, kg m^2 about the cg)."""
+    slopes); ``dyn`` 0: the kineto-static liquid (the modes are not touched). ``f`` the body force per unit
+    mass at the tank origin in the tank frame (m/s^2, fz < 0), ``al`` the tank's angular acceleration
+    (rad/s^2) and ``w`` its angular velocity (rad/s), tank frame, held over the step: each mode is driven by
+    the body force at the height of its mass, as in the vehicle kernel
+    (:func:`tankmj.vehicle.liquid_step.drive_modes`; while one of those does not point down the modes keep
+    their state); the table is read at the effective slopes about the origin's
+    (:func:`tankmj.vehicle.liquid_step.effective_slopes`). ``mass`` the liquid's (kg). ``out`` (N_OUT): see
+    the O_* offsets (N, N m about the tank origin, m, kg m^2 about the cg)."""
     sl = st.slosh[0]
     gx, gy = fx, fy
     if dyn != 0:
-        hp, hq = fx / fz, fy / fz
-        sp, sq = L.slosh_step(0, p, sl, hp, hq, hp, hq)
+        a, al, w = (-fx, -fy, -fz), (al0, al1, al2), (w0, w1, w2)  # the origin's accelerometer: a = -f
+        if L.modes_driven_down(0, p, a, al, w, a, al, w):
+            L.drive_modes(0, p, sl, a, al, w, a, al, w)
+        sp, sq = L.effective_slopes(0, p, sl, fx / fz, fy / fz)
         gx, gy = sp * fz, sq * fz
     liq = st.liq[0]
     lookup_into(tP, tQ, tiP, tiQ, tC, p_max, q_max, sgn_p, sgn_q, p_shift, gx, gy, fz, liq)

@@ -69,14 +69,16 @@ class FmuLiquid:
         t = self.table
         self._args = (self.mass_kg, None, self.st, self.ix, self.views, t.P, t.Q, t.iP, t.iQ, t.C, float(t.p_max),
                       float(t.q_max), t.sign_p, t.sign_q, self.p_shift)
-        full = (self.dyn, self._args[0], self.p0, *self._args[2:], 0.0, 0.0, -G, self.out)
+        full = (self.dyn, self._args[0], self.p0, *self._args[2:], 0.0, 0.0, -G, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self.out)
         liquid_step(*full)  # compiles, or loads from numba's cache
         self._step = liquid_step.overloads[tuple(liquid_step.typeof_pyval(a) for a in full)].entry_point
         self.st.slosh[:] = 0.0  # (the identity moved nothing: the modes at rest; cleared all the same)
 
-    def evaluate(self, ax, ay, az, roll, pitch, advance: bool, step: float) -> list:
-        """The outputs (:data:`tankmj.fmu.kernel.N_OUT` floats, the FMU's OUTPUTS order) for the inputs
-        (m/s^2, rad); with ``advance`` after a step of ``step`` s with these inputs held."""
+    def evaluate(self, ax, ay, az, roll, pitch, wx, wy, wz, alx, aly, alz, advance: bool, step: float) -> list:
+        """The outputs (:data:`tankmj.fmu.kernel.N_OUT` floats, the FMU's OUTPUTS order) for the inputs (the
+        FMU's INPUTS order: the tank's acceleration (m/s^2), roll and pitch (rad), its angular velocity (rad/s)
+        and acceleration (rad/s^2) in the tank frame); with ``advance`` after a step of ``step`` s with these
+        inputs held."""
         f = body_force(ax / G, ay / G, roll, pitch)
         fx, fy, fz = G * float(f[0]), G * float(f[1]), G * float(f[2]) - az
         if not fz < -L.MIN_BODY_FORCE_Z:  # no downward body force: the liquid keeps its last state
@@ -88,7 +90,8 @@ class FmuLiquid:
                 self.p.sl_T[0, k] = L.slosh_transition(w, self.zeta, step)
             self._dt = step
         a = self._args
-        self._step(self.dyn, a[0], self.p if adv else self.p0, *a[2:], fx, fy, fz, self.out)
+        self._step(self.dyn, a[0], self.p if adv else self.p0, *a[2:], fx, fy, fz, float(alx), float(aly), float(alz),
+                   float(wx), float(wy), float(wz), self.out)
         return self.out.tolist()
 
 

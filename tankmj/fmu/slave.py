@@ -32,6 +32,14 @@ INPUTS = (
     ("a_z", "m/s2", "tank's acceleration along its z axis (up), without gravity"),
     ("roll", "rad", "tank roll angle about its x axis, left side up > 0 (turns gravity into the tank frame)"),
     ("pitch", "rad", "tank pitch angle about its y axis, nose down > 0 (turns gravity into the tank frame)"),
+    ("omega_x", "rad/s", "tank's angular velocity about its x axis (tank frame; drives the slosh modes at their "
+                         "masses' heights, 0 if not given)"),
+    ("omega_y", "rad/s", "tank's angular velocity about its y axis (tank frame)"),
+    ("omega_z", "rad/s", "tank's angular velocity about its z axis (tank frame)"),
+    ("alpha_x", "rad/s2", "tank's angular acceleration about its x axis (tank frame; drives the slosh modes at "
+                          "their masses' heights, 0 if not given)"),
+    ("alpha_y", "rad/s2", "tank's angular acceleration about its y axis (tank frame)"),
+    ("alpha_z", "rad/s2", "tank's angular acceleration about its z axis (tank frame)"),
 )
 OUTPUTS = (
     ("F_x", "N", "force of the liquid on the tank, x (tank frame)"),
@@ -67,7 +75,8 @@ CALCULATED = (
 # base-unit exponents (FMI 2.0 UnitDefinitions: kg, m, s, rad)
 _UNITS = {"1": {}, "m": {"m": "1"}, "m/s2": {"m": "1", "s": "-2"}, "rad": {"rad": "1"}, "N": {"kg": "1", "m": "1", "s": "-2"},
           "N.m": {"kg": "1", "m": "2", "s": "-2"}, "kg": {"kg": "1"}, "kg.m2": {"kg": "1", "m": "2"},
-          "kg/m3": {"kg": "1", "m": "-3"}, "1/s": {"s": "-1"}}
+          "kg/m3": {"kg": "1", "m": "-3"}, "1/s": {"s": "-1"},
+          "rad/s": {"rad": "1", "s": "-1"}, "rad/s2": {"rad": "1", "s": "-2"}}
 CONFIG = "tankmj_fmu.json"
 _NAMESPACES: list = []
 
@@ -97,7 +106,7 @@ class TankmjLiquid(Fmi2Slave):
         self.damping_ratio = float(self._cfg["damping_ratio"])
         self.liquid_model = self._cfg["liquid_model"]
         self.tank = self._cfg["tank_name"]
-        self._u = [0.0] * len(INPUTS)  # a_x, a_y, a_z, roll, pitch
+        self._u = [0.0] * len(INPUTS)  # a_x, a_y, a_z, roll, pitch, omega_*, alpha_*
         self._vals = [0.0] * len(OUTPUTS)
         self._dirty = True
         self._ready = False

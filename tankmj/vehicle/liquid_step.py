@@ -176,7 +176,7 @@ def slosh_out_of_range(s, p, x):
 def slosh_step(s, p, sl, h0, h1, k0, k1):
     """:func:`slosh_advance` with every record driven by one body force: the kineto-static slopes held over
     the step (h0, h1) and at its end (k0, k1) (x, y); returns the effective slopes (k0, k1) plus the modes'
-    parts (the liquid's own laws for one tank driven at its origin: tankmj.fmu)."""
+    parts (the modes of a tank that does not rotate: every hinge sees the origin's body force)."""
     for i in range(p.sl_w2.shape[1]):
         x = i % 2 == 0
         sl[i, SL_H] = h0 if x else h1
@@ -302,6 +302,54 @@ def _force_at(a0, a1, a2, al0, al1, al2, w0, w1, w2, h):
     return (-a0 - al1 * h - w0 * w2 * h, -a1 + al0 * h - w1 * w2 * h, -a2 + (w0 * w0 + w1 * w1) * h)
 
 
+@njit(inline="always")
+def modes_driven_down(s, p, am, lm, wm, ae, le, we):
+    """Whether the body force at the height of every one of slot ``s``'s mode masses (``sl_h``) points clearly
+    down (:data:`MIN_BODY_FORCE_Z`) at the step's middle and end: the tank origin's accelerometer ``a``, the
+    tank's angular acceleration ``l`` and velocity ``w`` (tank frame; 3-tuples, ``*m`` at the middle, ``*e``
+    at the end)."""
+    for i in range(p.sl_w2.shape[1]):
+        h = p.sl_h[s, i]
+        _, _, gm = _force_at(am[0], am[1], am[2], lm[0], lm[1], lm[2], wm[0], wm[1], wm[2], h)
+        _, _, ge = _force_at(ae[0], ae[1], ae[2], le[0], le[1], le[2], we[0], we[1], we[2], h)
+        if gm >= -MIN_BODY_FORCE_Z or ge >= -MIN_BODY_FORCE_Z:
+            return False
+    return True
+
+
+@njit(inline="always")
+def drive_modes(s, p, sl, am, lm, wm, ae, le, we):
+    """One step of slot ``s``'s slosh modes (``sl``: its mode records), each driven by the body force at the
+    height of its mass h_i (``sl_h``), -a_O - alpha x r - w x (w x r) (its pendulum's hinge, with the tilt:
+    the Lagrangian's coupling, docs/slosh.md), at the step's middle (held over the step) and end (the slope
+    it oscillates about): arguments as :func:`modes_driven_down`'s; then :func:`slosh_advance`."""
+    for i in range(p.sl_w2.shape[1]):
+        h = p.sl_h[s, i]
+        gm0, gm1, gm2 = _force_at(am[0], am[1], am[2], lm[0], lm[1], lm[2], wm[0], wm[1], wm[2], h)
+        ge0, ge1, ge2 = _force_at(ae[0], ae[1], ae[2], le[0], le[1], le[2], we[0], we[1], we[2], h)
+        if i % 2 == 0:
+            sl[i, SL_H], sl[i, SL_KS] = gm0 / gm2, ge0 / ge2
+        else:
+            sl[i, SL_H], sl[i, SL_KS] = gm1 / gm2, ge1 / ge2
+    slosh_advance(s, p, sl)
+
+
+@njit(inline="always")
+def effective_slopes(s, p, sl, p0, q0):
+    """The slopes (x, y) the liquid table is read at: the kineto-static ones (p0, q0: of the tank origin's body
+    force) with each mode's share moved to the mode's slope, s_ks + sum_i w_i (s_i - s_ks) (the cg
+    (1 - phi) J s_ks + phi J s_i of one compartment: the dropped modes' share quasi-static at the drive's
+    slope, the mode's at its own; about the mode's own equilibrium s_ks,i instead, the difference
+    s_ks - s_ks,i (the hinge's vibration) would move the cg without momentum)."""
+    d0 = d1 = 0.0
+    for i in range(p.sl_w2.shape[1]):
+        if i % 2 == 0:
+            d0 += p.sl_w[s, i] * (sl[i, SL_S] - p0)
+        else:
+            d1 += p.sl_w[s, i] * (sl[i, SL_S] - q0)
+    return p0 + d0, q0 + d1
+
+
 @njit(cache=True)
 def liquid_after_step(s, ix, p, x, mj, tab):
     """The liquid's cg and inertia for slot ``s``'s next step, written to the liquid body's ``body_ipos``,
@@ -365,38 +413,15 @@ def liquid_after_step(s, ix, p, x, mj, tab):
     if fe2 >= -MIN_BODY_FORCE_Z or fm2 >= -MIN_BODY_FORCE_Z:  # the body force must point down, clearly
         return
     sl = x.slosh[s]
-    nm = p.sl_w2.shape[1]
-    if dyn:
-        for i in range(nm):  # every mode's drive points down too (else the liquid keeps its state)
-            h = p.sl_h[s, i]
-            _, _, gm = _force_at(am0, am1, am2, lm0, lm1, lm2, wm0, wm1, wm2, h)
-            _, _, ge = _force_at(ae0, ae1, ae2, le0, le1, le2, we0, we1, we2, h)
-            if gm >= -MIN_BODY_FORCE_Z or ge >= -MIN_BODY_FORCE_Z:
-                return
+    am, lm, wm = (am0, am1, am2), (lm0, lm1, lm2), (wm0, wm1, wm2)
+    ae, le, we = (ae0, ae1, ae2), (le0, le1, le2), (we0, we1, we2)
+    if dyn and not modes_driven_down(s, p, am, lm, wm, ae, le, we):  # (else the liquid keeps its state)
+        return
     fx, fy, fz = fe0, fe1, fe2
     if dyn:  # the slosh modes, each driven at its mass's height; the table at the effective slopes
-        for i in range(nm):
-            h = p.sl_h[s, i]
-            gm0, gm1, gm2 = _force_at(am0, am1, am2, lm0, lm1, lm2, wm0, wm1, wm2, h)
-            ge0, ge1, ge2 = _force_at(ae0, ae1, ae2, le0, le1, le2, we0, we1, we2, h)
-            if i % 2 == 0:
-                sl[i, SL_H], sl[i, SL_KS] = gm0 / gm2, ge0 / ge2
-            else:
-                sl[i, SL_H], sl[i, SL_KS] = gm1 / gm2, ge1 / ge2
-        slosh_advance(s, p, sl)
-        # the effective slopes: the kineto-static one with each mode's share moved to the mode's slope,
-        # s_ks + sum_i w_i (s_i - s_ks) (the cg (1 - phi) J s_ks + phi J s_i of one compartment: the dropped
-        # modes' share quasi-static at the drive's slope, the mode's at its own; about the mode's own
-        # equilibrium s_ks,i instead, the difference s_ks - s_ks,i (the hinge's vibration) would move the cg
-        # without momentum)
-        p0, q0 = fe0 / fe2, fe1 / fe2
-        d0 = d1 = 0.0
-        for i in range(nm):
-            if i % 2 == 0:
-                d0 += p.sl_w[s, i] * (sl[i, SL_S] - p0)
-            else:
-                d1 += p.sl_w[s, i] * (sl[i, SL_S] - q0)
-        fx, fy = (p0 + d0) * fz, (q0 + d1) * fz
+        drive_modes(s, p, sl, am, lm, wm, ae, le, we)
+        pe, qe = effective_slopes(s, p, sl, fe0 / fe2, fe1 / fe2)
+        fx, fy = pe * fz, qe * fz
     n_p, n_q = tab.n_p[s], tab.n_q[s]
     liq = x.liq[s]
     table_lookup(tab.P[s, :n_p], tab.Q[s, :n_q], tab.iP[s, :n_p - 1], tab.iQ[s, :n_q - 1], tab.coef[s], p.p_max[s],
