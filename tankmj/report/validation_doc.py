@@ -278,8 +278,9 @@ def write_doc(out: Path, s: dict, c: dict, cal: dict, text: str) -> list[Path]:
           f"a difference of {1 - t3['DLF31_thesis'] / t3['DLF21_thesis']:.0%} that our model",
           "has no mechanism for: a roll stiffness or roll-centre difference between axles 4 and 5 that Tables 5.4-5.5",
           "do not print, or pitch-plane effects in its equations that we do not reproduce. The LTR peaks and T5's",
-          "reduction are asserted by the tests.", "",
-          "![LTR peaks](validation/ltr_peaks.png)", "",
+          "reduction are asserted by the tests.", ""]
+    L += _t5_front_axle(by)
+    L += ["![LTR peaks](validation/ltr_peaks.png)", "",
           "![Calibrated runs](validation/calibrated_series.png)", ""]
     if cal.get("evaluations"):
         L += ["![Calibration](validation/calibration.png)", ""]
@@ -288,6 +289,29 @@ def write_doc(out: Path, s: dict, c: dict, cal: dict, text: str) -> list[Path]:
     md = out / "validation.md"
     atomic_write_text(md, "\n".join(L))
     return [md, *files]
+
+
+def _t5_front_axle(by) -> list[str]:
+    """The paragraph on T5's DLF21 at the calibrated steer: what part of its difference from Table 5.6 is the
+    trailer's LTR and what part the front axle's share of the trailer's transfer, (DLF21 - 1) / trailer LTR."""
+    r = by.get("T5")
+    if r is None or not all(np.isfinite([r["DLF21_ours"], r["ltr_peak_ours"]])):
+        return []
+    k = {t: (by[t]["DLF21_ours"] - 1.0) / by[t]["ltr_peak_ours"] for t in by}
+    k_th = {t: (by[t]["DLF21_thesis"] - 1.0) / by[t]["ltr_peak_thesis"] for t in by}
+    rest = [t for t in by if t != "T5"]
+    at_thesis_ltr = 1.0 + k["T5"] * r["ltr_peak_thesis"]
+    return [f"**DLF21 on T5** ({r['DLF21_ours']:.3f} against the thesis's {r['DLF21_thesis']:.3f}, "
+            f"{r['DLF21_ours'] / r['DLF21_thesis'] - 1:+.1%}: the one outer DLF outside the {DLF_BAND:.0%} band) has two "
+            f"parts. At the T3 calibration our T5 trailer's LTR is {r['ltr_peak_ours']:.3f} against the thesis's "
+            f"{r['ltr_peak_thesis']:.3f} ({r['ltr_peak_ours'] / r['ltr_peak_thesis'] - 1:+.1%}); and our trailer's front "
+            f"axle carries (DLF21 - 1) / trailer LTR = {k['T5']:.3f} of the trailer's mean transfer on T5 "
+            f"({min(k[t] for t in rest):.3f}-{max(k[t] for t in rest):.3f} on the other tanks), the thesis's "
+            f"{k_th['T5']:.3f} on T5 ({min(k_th[t] for t in rest):.3f}-{max(k_th[t] for t in rest):.3f} on the others): "
+            "T5 has the thesis's widest front/rear split, which our model has no mechanism for (above). With our share "
+            f"at the thesis's T5 LTR, DLF21 would be {at_thesis_ltr:.3f} ({at_thesis_ltr / r['DLF21_thesis'] - 1:+.1%}); "
+            "the rest is the split. The test of DLF21 within the band stays a strict expected failure on T5; DLF21 "
+            "within 11 % on every tank is asserted.", ""]
 
 
 WHOLE_VEHICLE_CAL = {"amplitude_deg": 2.3895697814338526,
