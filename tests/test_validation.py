@@ -154,6 +154,10 @@ def test_validation_doc_is_written(stated, calibrated, tmp_path):
     files = write_doc(tmp_path, stated, calibrated, cal, V.text_report(stated, calibrated, cal))
     md = (tmp_path / "validation.md").read_text()
     assert "Comparison 2" in md and f"{cal['amplitude_deg']:.4f}" in md
+    # T5's DLF21 taken apart: at the thesis's T5 LTR with our front-axle share it would be inside the 10 % band
+    t5 = next(r for r in calibrated["rows"] if r["tank"] == "T5")
+    at_thesis_ltr = 1 + (t5["DLF21_ours"] - 1) / t5["ltr_peak_ours"] * t5["ltr_peak_thesis"]
+    assert f"DLF21 would be {at_thesis_ltr:.3f}" in md and abs(at_thesis_ltr / t5["DLF21_thesis"] - 1) < 0.10
     for f in files:
         assert Path(f).stat().st_size > 1000
 
