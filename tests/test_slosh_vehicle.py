@@ -381,3 +381,23 @@ def test_straight_braking_with_baffles_and_slosh_stays_bounded():
     rec = r["records"]
     assert np.nanmax(np.abs(rec["slosh_x"])) < 0.5
     assert np.nanmin(rec["ax_trailer_g"]) > -0.6
+
+
+@pytest.mark.parametrize("model", ["kineto_static", "slosh"])
+def test_the_recorded_body_force_is_the_one_the_table_was_read_at(model):
+    """``State.liq_force`` (recorded and drawn as the log's free surface) is the body force the kernel read
+    the liquid table at: the table's own lookup at it gives the kernel's cg (and the table's inertia where the
+    vehicle carries it), while the vehicle steers (with the dynamic liquid: the modes' effective slopes, not the accelerometer's)."""
+    b = build(load_scenario(LANE, [f'liquid_model="{model}"']))
+    veh = b.vehicle
+    step(veh, 500)  # settled enough: the body force points down
+    veh.steer_cmd = math.radians(2.0)
+    for _ in range(5):
+        step(veh, 60)
+        f = veh.state.liq_force[0]
+        assert f[2] < -9.0
+        n = 9 if veh.params.liq_body[0] == 0 else 3  # the liquid body's inertia is the equivalent model's
+        np.testing.assert_allclose(b.table.lookup(*f)[:n], veh.state.liq[0, :n], rtol=1e-12, atol=1e-9)
+    a = veh.data.sensordata[veh.accel_adr:veh.accel_adr + 3]
+    if model == "slosh":  # the modes lag: the table is not read at minus the accelerometer
+        assert abs(f[1] / f[2] - a[1] / a[2]) > 1e-4

@@ -134,17 +134,9 @@ def derive(R: Records, s: int, k0: int, k1: int, built, lay, every: int) -> Colu
         for j in range(npair):  # per compartment, c1 ... rear to front (names: slosh_fields)
             lcol[f"slosh_{c}_c{j + 1}"] = sm[:, 2 * j + k, L.SL_S] - sm[:, 2 * j + k, L.SL_KS]
             lcol[f"slosh_cg_{c}_c{j + 1}_m"] = sm[:, 2 * j + k, L.SL_D]
-    surface = None
-    if built.liquid:
-        surface = -accel.copy()
-        if built.liquid_model == LiquidModel.SLOSH:  # the surface tilts with the modes' effective slopes
-            w = np.asarray(modes.weights)
-            d = w * (sm[:, :len(w), L.SL_S] - sm[:, :len(w), L.SL_KS])
-            down = surface[:, 2] < 0
-            slope_x = sm[:, 0, L.SL_KS] + d[:, 0::2].sum(axis=1)
-            slope_y = sm[:, 1, L.SL_KS] + d[:, 1::2].sum(axis=1)
-            surface[down, 0] = slope_x[down] * surface[down, 2]
-            surface[down, 1] = slope_y[down] * surface[down, 2]
+    # the body force the kernel read the liquid table at (the free surface is normal to it: the kineto-static
+    # drive's, or with the dynamic liquid the modes' effective slopes; tankmj.vehicle.liquid_step)
+    surface = R.liq_force[sl, s].copy() if built.liquid else None
     return Columns(t=(step + 1) * dt, vehicle=col, liquid=lcol, diag=diag, surface_force=surface,
                    body_pos=R.xpos[sl, s], body_quat=R.xquat[sl, s], wheel_pos=R.wheel_xpos[sl, s],
                    wheel_quat=R.wheel_xquat[sl, s])

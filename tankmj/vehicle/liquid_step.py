@@ -423,6 +423,8 @@ def liquid_after_step(s, ix, p, x, mj, tab):
         pe, qe = effective_slopes(s, p, sl, fe0 / fe2, fe1 / fe2)
         fx, fy = pe * fz, qe * fz
     n_p, n_q = tab.n_p[s], tab.n_q[s]
+    lf = x.liq_force[s]
+    lf[0], lf[1], lf[2] = fx, fy, fz
     liq = x.liq[s]
     table_lookup(tab.P[s, :n_p], tab.Q[s, :n_q], tab.iP[s, :n_p - 1], tab.iQ[s, :n_q - 1], tab.coef[s], p.p_max[s],
                  p.q_max[s], p.sgn_p[s], p.sgn_q[s], p.p_shift[s], fx, fy, fz, liq)

@@ -202,7 +202,8 @@ class State(NamedTuple):
     every step); ``steer_int`` (n, s) the integral of the
     steer-angle error (rad s); ``diag`` (n, N_DIAG, w) per wheel side: fz, fx, fy (sums over its tyres, N),
     kappa, alpha (means), mz (N m) (rows ``D_*``); ``liq`` (n, 9) the liquid table's last values (cg,
-    inertia: the liquid body's); ``slosh`` (n, m, SL_N) per mode record (:class:`Params`): the modal slope s,
+    inertia: the liquid body's), ``liq_force`` (n, 3) the body force per unit mass (tank frame, m/s^2) the table
+    was read at (its free surface is normal to it); ``slosh`` (n, m, SL_N) per mode record (:class:`Params`): the modal slope s,
     its rate, the kineto-static slope s_ks it oscillates about (of the body force at the height of its mass,
     at the step's end), its acceleration, the offset of the whole liquid's cg it makes frac phi J (s - s_ks)
     (m), its amplitude weighted by its compartment's share of the liquid frac (s - s_ks), and s_ks held over
@@ -214,6 +215,7 @@ class State(NamedTuple):
     steer_int: np.ndarray
     diag: np.ndarray
     liq: np.ndarray
+    liq_force: np.ndarray
     slosh: np.ndarray
     acc_prev: np.ndarray
     eig_a: np.ndarray
@@ -250,7 +252,7 @@ def new_state(n: int, n_wheels: int, n_steer: int, n_modes: int = 2) -> State:
     """Zero :class:`State` for ``n`` slots, every slot active (the tyre rows: :data:`TYRES_MAX` columns)."""
     z = np.zeros
     return State(tyre=z(n, TYRE_STATE), steer_int=z((n, n_steer)), diag=z((n, N_DIAG, n_wheels)), liq=z((n, 9)),
-                 slosh=z((n, n_modes, SL_N)), acc_prev=z((n, LP_N)), eig_a=z((n, 3, 3)),
+                 liq_force=z((n, 3)), slosh=z((n, n_modes, SL_N)), acc_prev=z((n, LP_N)), eig_a=z((n, 3, 3)),
                  eig_v=z((n, 3, 3)), active=np.ones(n, np.int8), failed=z(n, np.int8))
 
 

@@ -54,6 +54,7 @@ def take(k, s, G, st, picks, R, u, C):
     for r in range(st.diag.shape[1]):
         _copy(R.diag[k, s, r], st.diag[s, r])
     _copy(R.liq[k, s], st.liq[s])
+    _copy(R.liq_force[k, s], st.liq_force[s])
     for m in range(st.slosh.shape[1]):
         _copy(R.slosh[k, s, m], st.slosh[s, m])
     for j in range(picks.wheel_bodies.shape[0]):

@@ -139,6 +139,7 @@ class Records(NamedTuple):
     sens: np.ndarray
     diag: np.ndarray  # (k, n, N_DIAG, w): physics.D_* rows
     liq: np.ndarray  # (k, n, 9)
+    liq_force: np.ndarray  # (k, n, 3): the body force the liquid table was read at (State.liq_force)
     slosh: np.ndarray  # (k, n, m, SL_N): physics.SL_* columns
     wheel_xpos: np.ndarray  # (k, n, wheels picked, 3)
     wheel_xquat: np.ndarray
@@ -153,7 +154,7 @@ def new_records(nrec: int, n: int, nq: int, nv: int, nsens: int, n_wheels: int, 
     nb, nm, npos, nw = len(picks.bodies), len(picks.sites_mat), len(picks.sites_pos), len(picks.wheel_bodies)
     return Records(qpos=z((nrec, n, nq)), qvel=z((nrec, n, nv)), xpos=z((nrec, n, nb, 3)), xquat=z((nrec, n, nb, 4)),
                    site_mat=z((nrec, n, nm, 9)), site_pos=z((nrec, n, npos, 3)), sens=z((nrec, n, nsens)),
-                   diag=z((nrec, n, N_DIAG, n_wheels)), liq=z((nrec, n, 9)), slosh=z((nrec, n, n_modes, SL_N)),
+                   diag=z((nrec, n, N_DIAG, n_wheels)), liq=z((nrec, n, 9)), liq_force=z((nrec, n, 3)), slosh=z((nrec, n, n_modes, SL_N)),
                    wheel_xpos=z((nrec, n, nw, 3)), wheel_xquat=z((nrec, n, nw, 4)), ctl=z((nrec, n, N_SIG)),
                    brake=z((nrec, n, n_wheels)))
 
