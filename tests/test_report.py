@@ -13,6 +13,7 @@ import pytest
 from tankmj.errors import TankmjError
 from tankmj.log import RunLog, read_run, read_timeseries
 from tankmj.report.runplots import compare, report
+from tankmj.sim.derive import DRIVER_FIELDS, RSC_FIELDS
 from tankmj.sim.runner import run_one
 from tankmj.sim.scenario import load_scenario
 
@@ -222,6 +223,8 @@ def test_foxglove_layout_matches_the_log(log):
     assert {"/vehicle.ltr", "/wheels.dlf_axle4_left", "/wheels.dlf_axle5_right", "/liquid.shift_y_m",
             "/vehicle.steer_deg", "/vehicle.chamber_pressure_kPa", "/vehicle.speed_kmh",
             "/vehicle.articulation_deg", "/vehicle.roll_trailer_deg"} <= set(paths)
+    closed_loop = set(DRIVER_FIELDS + RSC_FIELDS)  # in the /vehicle rows of a run with a driver / an RSC only
+    assert {"/vehicle.path_error_m", "/vehicle.rsc_pressure_kPa"} <= set(paths)
     for value in paths:
         topic, field = value.split(".", 1)
-        assert topic in runs and field in fields[topic], value
+        assert topic in runs and (field in fields[topic] or (topic == "/vehicle" and field in closed_loop)), value

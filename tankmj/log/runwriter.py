@@ -12,7 +12,7 @@ topic              rate     content
 /liquid            50 Hz    the liquid fields (``LIQUID_FIELDS``; with the dynamic liquid in compartments
                            also each compartment's modes, ``engine.slosh_fields``: slosh_x_c1 ...)
 /tf                50 Hz    world -> tractor, trailer, tank, every wheel body; tank -> liquid_cg
-/scene/static      2 Hz     tank mesh, tractor and trailer bodies, road grid (frame-locked, re-sent)
+/scene/static      2 Hz     tank mesh, tractor and trailer bodies, road grid, a road's lanes and cones (re-sent)
 /scene/wheels      10 Hz    every wheel (spin marks: spin, steer show), coloured by load, lateral force arrow
 /scene             5 Hz     the liquid: free surface (a cut of the drawn tank mesh) and the liquid cg
 =================  =======  ==========================================================================
@@ -67,9 +67,11 @@ class RunWriter:
     ``close``. A chunk's messages are encoded in bulk (:mod:`tankmj.log.wire`: the plot rows of the four
     plot topics together, /tf in protobuf's wire format) and written in log-time order
     (:meth:`RunLog.write_batch`). ``liquid``: the run carries liquid (else no free surface is drawn);
-    ``fields``: the /vehicle and /liquid field names."""
+    ``fields``: the /vehicle and /liquid field names; ``road``: the run's road
+    (:class:`tankmj.log.scene.RoadDrawing`: its lane edges, reference line and cones, drawn in the static
+    scene; None: none)."""
 
-    def __init__(self, log, liquid: bool, table, tank, lay, veh, fields):
+    def __init__(self, log, liquid: bool, table, tank, lay, veh, fields, road=None):
         self.log, self.liquid, self.table, self.lay = log, bool(liquid), table, lay
         self.vehicle_fields, self.liquid_fields = fields
         self.done = 0  # records written
@@ -88,8 +90,8 @@ class RunWriter:
         self.frames = log.frames_batch(frames + [("world", f) for f, *_ in self.wheel_shapes])
         # the static scene, built once and re-stamped (the road patch moves with the vehicle)
         mesh = tank.mesh(n_around=40, n_along=60)
-        static = schemas.scene_update([_entity_value(e, 0, f"static[{i}]")
-                                       for i, e in enumerate(scene.vehicle_bodies(veh, mesh))])
+        drawn = scene.vehicle_bodies(veh, mesh) + (scene.road_entities(road) if road is not None else [])
+        static = schemas.scene_update([_entity_value(e, 0, f"static[{i}]") for i, e in enumerate(drawn)])
         self.static = schemas.StampedScene(static)
         self.road = schemas.scene_update([_entity_value(scene.road_grid(0.0, 0.0), 0, "road")]).entities[0]
         # the free surface: a cut of the drawn tank mesh (it meets the shell where the viewer draws it)

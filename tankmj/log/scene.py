@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import struct
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,6 +31,11 @@ CG_COLOR = (1.0, 0.55, 0.0, 1.0)
 TRACTOR_COLOR = (0.75, 0.12, 0.1, 0.9)
 TRAILER_COLOR = (0.55, 0.57, 0.6, 0.9)
 ROAD_COLOR = (0.55, 0.6, 0.65, 0.8)
+LANE_EDGE_COLOR = (0.95, 0.95, 0.95, 1.0)
+CENTRE_LINE_COLOR = (1.0, 0.85, 0.1, 1.0)
+CONE_COLOR = (1.0, 0.4, 0.0, 1.0)
+CONE_BASE_M, CONE_HEIGHT_M = 0.3, 0.5  # drawing size of a road cone (its base as tankmj.sim.course counts it)
+LANE_LINE_M, CENTRE_DASH_M = 0.12, 3.0  # lane line width; the reference line's dashes and gaps
 _Q_WHEEL = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0)  # cylinder axis (z) onto the wheel's y
 
 
@@ -96,6 +102,40 @@ def road_grid(x: float, y: float) -> dict:
     return entity("road", "world", frame_locked=False,
                   lines=[{"type": "list", "points": road_points(x, y), "thickness": 0.04, "color": ROAD_COLOR}],
                   metadata={"what": "road grid, 5 m squares"})
+
+
+class RoadDrawing(NamedTuple):
+    """A road as the scene draws it (world frame, m, on the road's surface): its lane edges ``left`` and
+    ``right`` and its reference line ``centre`` as (k, 3) polylines, its cones' base centres (c, 3)
+    (:meth:`tankmj.sim.roads.Road.drawing` makes one)."""
+
+    left: np.ndarray
+    right: np.ndarray
+    centre: np.ndarray
+    cones: np.ndarray
+
+
+def road_entities(road: RoadDrawing) -> list[dict]:
+    """The road (``world``): the lane edges as solid white line strips, the reference line dashed yellow
+    (every other :data:`CENTRE_DASH_M` of it) and the cones as orange cones (truncated cylinders)."""
+    lift = np.array([0.0, 0.0, 0.01])  # drawn just above the surface (the grid lies on it)
+    lines = [{"type": "strip", "points": np.asarray(e, float) + lift, "thickness": LANE_LINE_M, "color": LANE_EDGE_COLOR}
+             for e in (road.left, road.right) if len(e) > 1]
+    c = np.asarray(road.centre, float) + lift
+    if len(c) > 1:
+        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c[:, :2], axis=0), axis=1))])
+        on = (np.floor(along / CENTRE_DASH_M).astype(int) % 2) == 0
+        seg = np.flatnonzero(on[:-1] & on[1:])  # the pieces between two points both on a dash
+        if len(seg):
+            pts = np.stack([c[seg], c[seg + 1]], axis=1).reshape(-1, 3)
+            lines.append({"type": "list", "points": pts, "thickness": LANE_LINE_M, "color": CENTRE_LINE_COLOR})
+    out = [entity("road_lines", "world", lines=lines, metadata={"what": "road: lane edges, reference line (dashed)"})]
+    cones = np.asarray(road.cones, float).reshape(-1, 3)
+    if len(cones):
+        out.append(entity("road_cones", "world", metadata={"what": f"{len(cones)} cones"}, cylinders=[
+            {"pose": pose((float(x), float(y), float(z) + CONE_HEIGHT_M / 2)), "size": (CONE_BASE_M, CONE_BASE_M, CONE_HEIGHT_M),
+             "bottom_scale": 1.0, "top_scale": 0.1, "color": CONE_COLOR} for x, y, z in cones]))
+    return out
 
 
 def road_points(x: float, y: float) -> np.ndarray:

@@ -99,6 +99,8 @@ def derive(R: Records, s: int, k0: int, k1: int, built, lay, every: int) -> Colu
     }
     if built.scn.driver is not None:  # the closed loop: the steer it applied and the driver's signals
         col.update(driver_columns(R.ctl[sl, s]))
+    if built.scn.rsc is not None:  # roll stability control: its pressure and the lateral acceleration it sees
+        col.update(rsc_columns(R.ctl[sl, s]))
     table = built.table
     liq = R.liq[sl, s] if built.liquid else np.broadcast_to(built.static9, (k1 - k0, 9))
     cg = liq[:, :3]
@@ -155,6 +157,26 @@ def driver_columns(ctl) -> dict:
     return {"steer_deg": np.degrees(ctl[:, G_.SIG_STEER]), "station_m": ctl[:, G_.SIG_STATION].copy(),
             "lateral_m": ctl[:, G_.SIG_LATERAL].copy(), "path_error_m": ctl[:, G_.SIG_PATH_ERROR].copy(),
             "preview_m": ctl[:, G_.SIG_PREVIEW].copy(), "target_speed_kmh": 3.6 * ctl[:, G_.SIG_TARGET_SPEED]}
+
+
+def logged_vehicle_fields(scn) -> tuple:
+    """The /vehicle fields a run's log holds: :data:`VEHICLE_FIELDS`, with a driver also
+    :data:`DRIVER_FIELDS`, with roll stability control also :data:`RSC_FIELDS` (the columns :func:`derive`
+    gives that run)."""
+    return (VEHICLE_FIELDS + (DRIVER_FIELDS if scn.driver is not None else ())
+            + (RSC_FIELDS if scn.rsc is not None else ()))
+
+
+#: a run with roll stability control: its own /vehicle fields (:func:`rsc_columns`)
+RSC_FIELDS = ("rsc_pressure_kPa", "rsc_ay_g")
+
+
+def rsc_columns(ctl) -> dict:
+    """The RSC's columns from its records' signals: its brake pressure (chamber pressure above push-out,
+    kPa; 0 while it does not brake) and its filtered lateral acceleration of the trailer (g)."""
+    from .kernel.control import signals as G_
+
+    return {"rsc_pressure_kPa": ctl[:, G_.SIG_RSC] / 1e3, "rsc_ay_g": ctl[:, G_.SIG_RSC_AY].copy()}
 
 
 def slosh_fields(modes) -> tuple:

@@ -112,3 +112,60 @@ def driver_dict(spec: DriverSpec) -> dict:
     if math.isfinite(spec.coast_from_m):
         d["coast_from_m"] = spec.coast_from_m
     return d
+
+
+# --- roll stability control: the scenario's ``rsc`` (true: tankmj/data/rsc.toml; a table overrides it) ---
+RSC_KEYS = ("period_s", "tau_filter_s", "ay_on_g", "ay_off_g", "ay_full_g", "p_max_kPa", "tau_apply_s",
+            "tau_release_s", "units")
+_RSC_RANGES = {"period_s": (1e-3, 0.1), "tau_filter_s": (1e-3, 2.0), "ay_on_g": (0.01, 2.0), "ay_off_g": (0.0, 2.0),
+               "ay_full_g": (0.01, 3.0), "p_max_kPa": (0.0, 900.0), "tau_apply_s": (1e-3, 5.0),
+               "tau_release_s": (1e-3, 5.0)}
+RSC_UNITS = ("tractor", "trailer")
+
+
+@dataclass(frozen=True)
+class RscSpec:
+    """A validated roll stability control (:mod:`tankmj.sim.kernel.control.rsc`): its parameters in the data
+    file's units (``params``: s, g, kPa) and the units whose axles it brakes."""
+
+    params: dict = field(default_factory=dict)
+    units: tuple = ("trailer",)
+
+
+def rsc_default_parameters() -> dict:
+    """The RSC's parameters from tankmj/data/rsc.toml (``units`` a tuple)."""
+    d = tomllib.loads(resources.files("tankmj.data").joinpath("rsc.toml").read_text())
+    out = {k: float(d[k]) for k in RSC_KEYS if k != "units"}
+    out["units"] = tuple(d["units"])
+    return out
+
+
+def rsc_from_value(v, where: str = "rsc") -> RscSpec | None:
+    """``rsc = false`` (None), ``true`` (the data file's parameters) or a table of overrides."""
+    if v is False:
+        return None
+    if not (v is True or isinstance(v, dict)):
+        raise TankmjError(where, f"must be true, false or a table of {', '.join(RSC_KEYS)}, got {v!r}")
+    prm = rsc_default_parameters()
+    for k, x in (v.items() if isinstance(v, dict) else ()):
+        if k not in RSC_KEYS:
+            raise UnknownKeyError(f"{where}.{k}", f"; allowed: {', '.join(RSC_KEYS)}")
+        if k == "units":
+            if (not isinstance(x, list) or not x or not all(e in RSC_UNITS for e in x)) or len(set(x)) != len(x):
+                raise TankmjError(f"{where}.units", f"must be a list of distinct units of {RSC_UNITS}, got {x!r}")
+            prm["units"] = tuple(x)
+            continue
+        lo, hi = _RSC_RANGES[k]
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not lo <= x <= hi:
+            raise TankmjError(f"{where}.{k}", f"must be a number in [{lo:g}, {hi:g}], got {x!r}")
+        prm[k] = float(x)
+    if not prm["ay_off_g"] < prm["ay_on_g"] < prm["ay_full_g"]:
+        raise TankmjError(f"{where}.ay_on_g", f"must lie between ay_off_g and ay_full_g, got {prm['ay_off_g']:g} < "
+                                               f"{prm['ay_on_g']:g} < {prm['ay_full_g']:g} not holding")
+    units = prm.pop("units")
+    return RscSpec(params=prm, units=units)
+
+
+def rsc_dict(spec: RscSpec) -> dict:
+    """The resolved ``rsc`` table, for the scenario's metadata."""
+    return {**spec.params, "units": list(spec.units)}

@@ -62,6 +62,8 @@ def summarize(built, cols, lay, status, message, static_state, lift_state, recor
     out["metrics"].update(course_metrics(built, cols))  # a road with cones: cones_hit
     if (built.scn.road is not None or built.scn.abs) and out["metrics"]:
         out["metrics"].update(braking_control_metrics(cols.t, cols.vehicle, cols.kappa, out["metrics"]))
+    if built.scn.rsc is not None and out["metrics"]:
+        out["metrics"].update(rsc_metrics(cols.t, cols.vehicle))
     if records:
         out["records"] = {"t": cols.t, "fz": cols.fz, **cols.vehicle, **cols.liquid}
     return out
@@ -137,6 +139,18 @@ def braking_control_metrics(t, col: dict, kappa, m: dict) -> dict:
     stop = m.get("braking_distance_m") if (m.get("braking_end_speed_kmh") is not None
                                            and m["braking_end_speed_kmh"] < 3.6) else None
     return {"wheel_lock_max_s": longest * dt, "stopping_distance_m": stop}
+
+
+def rsc_metrics(t, col: dict) -> dict:
+    """A run with roll stability control (:func:`tankmj.sim.derive.rsc_columns`): ``rsc_active_s``, the time
+    its brake pressure was on (records are 10 ms apart), ``rsc_first_s`` when it first braked (None: never),
+    ``rsc_pressure_peak_kPa`` its largest pressure."""
+    t = np.asarray(t, float)
+    p = np.asarray(col["rsc_pressure_kPa"], float)
+    on = p > 0.0
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    return {"rsc_active_s": float(on.sum() * dt), "rsc_first_s": float(t[on][0]) if on.any() else None,
+            "rsc_pressure_peak_kPa": float(p.max()) if len(p) else 0.0}
 
 
 def driving_metrics(col: dict) -> dict:

@@ -142,6 +142,29 @@ class Road:
         project_into(a.s, a.x, a.y, a.psi, a.kap, px, py, out)
         return out
 
+    def drawing(self, step_m: float = 1.0):
+        """What the log's scene draws of the road (:class:`tankmj.log.scene.RoadDrawing`, world frame, on
+        the surface): its two lane edges (at +-lane_width_m / 2 about the reference line) and the reference
+        line, sampled every ``step_m`` along the road, and its cones' base centres."""
+        from ..log.scene import RoadDrawing
+        from ..vehicle.road import surface_into
+
+        a = self.arrays()
+        n = max(2, int(math.ceil(self.length_m / step_m)) + 1)
+        st = np.linspace(0.0, self.length_m, n)
+        half = 0.5 * self.lane_width_m
+
+        def at(stations, lat):
+            xy = self.points(stations, lat)
+            z = np.zeros((len(stations), 3))
+            surface_into(a.ps, a.pz, a.pg, a.pc, stations, np.broadcast_to(np.asarray(lat, float), stations.shape).copy(), z)
+            return np.column_stack([xy[:, 0], xy[:, 1], z[:, 0]])
+
+        lines = (at(st, half), at(st, -half), at(st, 0.0))
+        cones = (at(np.array([c[0] for c in self.cones], float), np.array([c[1] for c in self.cones], float))
+                 if self.cones else np.zeros((0, 3)))
+        return RoadDrawing(left=lines[0], right=lines[1], centre=lines[2], cones=cones)
+
     def level_between(self, s0: float, s1: float) -> bool:
         """The surface level (no grade, no crossfall, height 0) from station ``s0`` to ``s1``."""
         a = self.arrays()

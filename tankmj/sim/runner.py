@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import RunTimeout
 from .build import Built, build, mode_records
-from .derive import LIQUID_FIELDS, VEHICLE_FIELDS, derive, one_run, slosh_fields, trailer_roll_plane
+from .derive import LIQUID_FIELDS, derive, logged_vehicle_fields, one_run, slosh_fields, trailer_roll_plane
 from .kernel.state import EndCode
 from .layout import Layout
 from .results import static_tyre_metrics, summarize
@@ -202,6 +202,7 @@ class SlotRunner:
         sl.set_road(s, sc.road.arrays() if sc.road is not None else None)
         sl.set_driver(s, sc.driver, self.every, sc.speed_m_s)
         sl.set_abs(s, sc.abs, float(b.vehicle.p["brakes"]["pushout_pressure_Pa"]))
+        sl.set_rsc(s, sc.rsc)
         K, C = sl.kernel, sl.control
         S.lift_off_ends[s], S.max_roll[s] = sc.end.wheel_lift_off, sc.end.max_roll_rad
         S.min_speed[s] = sc.min_speed_end_m_s if sc.min_speed_end_m_s is not None else -1.0
@@ -443,7 +444,8 @@ def run_one(scn: Scenario, out=None, progress=None, records: bool = False, deadl
                                     "slosh": veh.slosh.to_dict() if veh.slosh is not None else None,
                                     "liquid_body": built.body.to_dict() if built.body is not None else None,
                                     "layout": lay.as_dict()})
-        writer = RunWriter(log, scn.liquid, table, tank, lay, veh, (VEHICLE_FIELDS, LIQUID_FIELDS + slosh_fields(veh.slosh)))
+        writer = RunWriter(log, scn.liquid, table, tank, lay, veh, (logged_vehicle_fields(scn), LIQUID_FIELDS + slosh_fields(veh.slosh)),
+                           road=scn.road.drawing() if scn.road is not None else None)
     # a logged run: the objects made so far (the modules, the tables, the vehicle) out of the collector's way
     # while the writer thread allocates; a full collection walked them all, ~75 ms holding the GIL (the
     # run's thread waits for it between its compiled calls), about one logged run in ten. Not when the

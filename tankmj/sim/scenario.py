@@ -79,7 +79,7 @@ TOP_KEYS = (
     "name", "description", "source", "vehicle", "tire_file", "tank", "fill", "density_kg_m3", "cargo",
     "speed_kmh", "duration_s", "timestep_s", "settle_s", "hold_speed", "steer", "brake", "end",
     "liquid_model", "slosh_damping_ratio", "liquid_drive",
-    "road", "driver", "abs",  # closed-loop driving (tankmj.sim.roads, tankmj.sim.driving), ABS
+    "road", "driver", "abs", "rsc",  # closed-loop driving (tankmj.sim.roads, tankmj.sim.driving), ABS, RSC
 )
 LIQUID_MODELS = LiquidModel.names()
 LIQUID_DRIVES = LiquidDrive.names()
@@ -163,6 +163,7 @@ class Scenario:
     road: object = None
     driver: object = None
     abs: bool = False  # the vehicle file's ABS on (tankmj.sim.kernel.control.antilock)
+    rsc: object = None  # roll stability control (tankmj.sim.driving.RscSpec; None: none)
     path: Path | None = None
     overrides: tuple[str, ...] = ()
     resolved: dict = field(default_factory=dict, repr=False, compare=False)
@@ -448,9 +449,14 @@ def scenario_from_dict(data: dict, base_dir: str | Path | None = None, name: str
         raise TankmjError("abs", f"must be true or false, got {abs_on!r}")
     if abs_on:
         res["abs"] = True
+    from .driving import rsc_dict, rsc_from_value
+
+    rsc = rsc_from_value(d.get("rsc", False))
+    if rsc is not None:
+        res["rsc"] = rsc_dict(rsc)
 
     return Scenario(
-        road=road, driver=driver, abs=abs_on,
+        road=road, driver=driver, abs=abs_on, rsc=rsc,
         name=res["name"], vehicle=res["vehicle"], tank=res["tank"], fill=whole, fills=fills,
         density_kg_m3=res["density_kg_m3"], cargo=res["cargo"], speed_kmh=res["speed_kmh"],
         duration_s=res["duration_s"], timestep_s=res["timestep_s"], settle_s=res["settle_s"],

@@ -108,7 +108,7 @@ class Slots:
         _tyres_lmu(K.road, s, veh.params)
         C = self.control
         C.open_loop.on[s] = C.speed_hold.on[s] = 0
-        C.driver.on[s] = C.speed.on[s] = C.antilock.on[s] = 0
+        C.driver.on[s] = C.speed.on[s] = C.antilock.on[s] = C.rsc.on[s] = 0
 
     def set_road(self, s: int, arrays) -> None:
         """Slot ``s`` on the road of ``arrays`` (:class:`tankmj.sim.roads.RoadArrays`; None: the flat road);
@@ -211,6 +211,28 @@ class Slots:
         A.decel_hold[s], A.accel_rehold[s], A.v_min[s] = prm["decel_hold_m_s2"], prm["accel_rehold_m_s2"], prm["v_min_m_s"]
         A.on[s] = 1
 
+    def set_rsc(self, s: int, spec) -> None:
+        """Slot ``s``'s roll stability control (a :class:`tankmj.sim.driving.RscSpec`; None: none): the
+        trailer's accelerometer, the wheel sides of the units it brakes, its parameters in SI."""
+        R = self.control.rsc
+        R.on[s] = 0
+        if spec is None:
+            return
+        from .kernel.control.rsc import G
+
+        veh, prm = self.vehicles[s], spec.params
+        m = veh.model
+        sensor = m.sensor("trailer_accel")
+        R.accel_adr[s], R.accel_site[s] = int(m.sensor_adr[sensor.id]), int(m.sensor_objid[sensor.id])
+        units = [veh.p.axles[k].unit for k in self.layout.wheel_axle]
+        R.braked[s] = [int(u in spec.units) for u in units]
+        R.period[s] = max(1, int(round(prm["period_s"] / self.dt)))
+        R.tau_filter_s[s], R.tau_apply_s[s], R.tau_release_s[s] = prm["tau_filter_s"], prm["tau_apply_s"], prm["tau_release_s"]
+        R.ay_on[s], R.ay_off[s], R.ay_full[s] = prm["ay_on_g"] * G, prm["ay_off_g"] * G, prm["ay_full_g"] * G
+        R.p_max[s] = prm["p_max_kPa"] * 1e3
+        R.ay[s], R.active[s], R.demand[s], R.p[s] = 0.0, 0, 0.0, 0.0
+        R.on[s] = 1
+
     def deactivate(self, s: int) -> None:
         self.kernel.state.active[s] = 0
 
@@ -248,7 +270,7 @@ class Slots:
         when one failed (``failure``; it is not stepped again)."""
         was = self.kernel.state.failed.copy()
         C = self.control
-        for c in (C.open_loop, C.speed_hold, C.driver, C.speed, C.antilock):
+        for c in (C.open_loop, C.speed_hold, C.driver, C.speed, C.antilock, C.rsc):
             c.on[:] = 0
         self.slot.own[:] = -int(n)
         self.run(0, int(n), 1, *self._no_records)

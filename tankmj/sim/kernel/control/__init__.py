@@ -12,8 +12,9 @@ Python runs per step; a new controller is a new module, a field here and a line 
 The order: :mod:`.speed` (the target speed along the road, for the speed hold), :mod:`.speed_hold` (a drive
 torque holding the target speed, reading the brake pressure the last step applied), :mod:`.open_loop`
 (the scenario's steer and brake as functions of time), :mod:`.driver` (path following: its steer replaces
-the open-loop one), :mod:`.antilock` (ABS: its modulators regulate the pressures the wheels get). A run
-without a road, driver or ABS has those off: its inputs are the open loop's and the speed hold's alone."""
+the open-loop one), :mod:`.rsc` (roll stability control: its automatic brake pressure where it exceeds the
+driver's), :mod:`.antilock` (ABS: its modulators regulate the pressures the wheels get). A run without a
+road, driver, RSC or ABS has those off: its inputs are the open loop's and the speed hold's alone."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from . import antilock, driver, open_loop, speed, speed_hold
+from . import antilock, driver, open_loop, rsc, speed, speed_hold
 from .signals import N_SIG, SIG_STEER
 
 __all__ = ["Control", "new", "step", "N_SIG"]
@@ -34,12 +35,14 @@ class Control(NamedTuple):
     driver: driver.Driver
     speed: speed.Speed
     antilock: antilock.Antilock
+    rsc: rsc.Rsc
     sig: np.ndarray  # (n, N_SIG): the controllers' signals (.signals)
 
 
 def new(n: int, n_wheels: int, ncol: int = 1) -> Control:
     return Control(speed_hold=speed_hold.new(n, n_wheels), open_loop=open_loop.new(n, ncol), driver=driver.new(n),
-                   speed=speed.new(n), antilock=antilock.new(n, n_wheels), sig=np.zeros((n, N_SIG)))
+                   speed=speed.new(n), antilock=antilock.new(n, n_wheels), rsc=rsc.new(n, n_wheels),
+                   sig=np.zeros((n, N_SIG)))
 
 
 @njit(inline="always")
@@ -51,5 +54,6 @@ def step(s, j, dt, u, C, mj, K):
     speed_hold.step(s, j, dt, u, C.speed_hold, mj.qvel)
     open_loop.step(s, j, u, C.open_loop)
     driver.step(s, j, dt, u, C.driver, C.sig, mj, K.road)
+    rsc.step(s, j, dt, u, C.rsc, C.speed_hold, C.sig, mj)
     antilock.step(s, j, dt, u, C.antilock, C.sig, mj, K.index, K.state)
     C.sig[s, SIG_STEER] = u.steer[s]

@@ -8,4 +8,6 @@ SIG_PATH_ERROR = 3  # its offset from the driver's path (m, + left)
 SIG_PREVIEW = 4  # the driver's look-ahead distance (m)
 SIG_TARGET_SPEED = 5  # the speed controller's target (m/s)
 SIG_ABS = 6  # how many ABS modulators are regulating (not passing the demanded pressure)
-N_SIG = 7
+SIG_RSC = 7  # the RSC's brake pressure (chamber pressure above push-out, Pa; 0: not braking)
+SIG_RSC_AY = 8  # the RSC's filtered lateral acceleration of the trailer (g, + left)
+N_SIG = 9
