@@ -140,3 +140,47 @@ def test_abs_on_a_vehicle_without_modulators_is_refused():
     with pytest.raises(TankmjError) as e:
         run_one(load_scenario(ABS, ["vehicle=tri_axle_tank_semitrailer", "duration_s=0.1"]))
     assert e.value.field == "abs"
+
+
+RAMP = ROOT / "scenarios" / "standard" / "exit_ramp.toml"
+ISO = ROOT / "scenarios" / "standard" / "iso3888_2.toml"
+
+
+def test_rsc_keeps_the_solid_loads_trailer_down_on_the_exit_ramp_above_its_critical_speed():
+    """Solid cargo at 68.5 km/h, 1.9 km/h above its critical speed on the exit ramp (66.6 km/h,
+    docs/closed_loop.md): the trailer's wheel lifts without RSC; with it (tankmj/data/rsc.toml) no wheel lifts,
+    the RSC braked for seconds, and it cost speed (its own pressure within p_max_kPa)."""
+    base = ["cargo=solid", "speed_kmh=68.5"]
+    off = run_one(load_scenario(RAMP, base))
+    on = run_one(load_scenario(RAMP, base + ["rsc=true"]))
+    assert off["status"] == "wheel_lift_off" and off["metrics"]["lift_off_unit"] == "trailer"
+    assert "rsc_active_s" not in off["metrics"]
+    m = on["metrics"]
+    assert on["status"] == "completed" and m.get("lift_off_wheel") is None
+    assert m["rsc_active_s"] > 1.0 and 1.0 < m["rsc_first_s"] < off["metrics"]["lift_off_t_s"]
+    assert 0.0 < m["rsc_pressure_peak_kPa"] <= 200.0 + 1e-9
+    assert m["speed_loss_kmh"] > 5.0  # the RSC's braking, the drive off once it intervened
+
+
+def test_a_closed_loop_log_draws_the_road_and_carries_the_controllers(tmp_path):
+    """A logged ISO 3888-2 run with RSC: the static scene holds the lane edges, the dashed reference line and
+    every cone where the road puts it; the /vehicle rows carry the driver's and the RSC's columns."""
+    from tankmj.log import read_run
+    from tankmj.sim.derive import DRIVER_FIELDS, RSC_FIELDS
+
+    scn = load_scenario(ISO, ["duration_s=1", "rsc=true"])
+    run_one(scn, out=tmp_path / "iso.mcap")
+    runs = read_run(tmp_path / "iso.mcap")
+    ents = {e["id"]: e for e in runs["/scene/static"][0][1]["entities"]}
+    lines = ents["road_lines"]["lines"]
+    assert ents["road_lines"]["frame_id"] == ents["road_cones"]["frame_id"] == "world"
+    half = 0.5 * scn.road.lane_width_m
+    for line, lat in zip(lines[:2], (half, -half)):  # the lane edges: on the road at +-half a lane
+        pts = np.array([[p["x"], p["y"]] for p in line["points"]])
+        where = scn.road.locate(pts[:, 0], pts[:, 1])
+        np.testing.assert_allclose(where[:, 1], lat, atol=1e-6)
+        assert where[-1, 0] == pytest.approx(scn.road.length_m, abs=1e-3)
+    cones = np.array([[c["pose"]["position"]["x"], c["pose"]["position"]["y"]] for c in ents["road_cones"]["cylinders"]])
+    want = scn.road.points([c[0] for c in scn.road.cones], [c[1] for c in scn.road.cones])[:, :2]
+    np.testing.assert_allclose(cones, want, atol=1e-9)
+    assert set(DRIVER_FIELDS + RSC_FIELDS) <= set(runs["/vehicle"][0][1])
