@@ -150,9 +150,10 @@ def test_rsc_keeps_the_solid_loads_trailer_down_on_the_exit_ramp_above_its_criti
     """Solid cargo at 68.5 km/h, 1.9 km/h above its critical speed on the exit ramp (66.6 km/h,
     docs/closed_loop.md): the trailer's wheel lifts without RSC; with it (tankmj/data/rsc.toml) no wheel lifts,
     the RSC braked for seconds, and it cost speed (its own pressure within p_max_kPa)."""
-    base = ["cargo=solid", "speed_kmh=68.5"]
-    off = run_one(load_scenario(RAMP, base))
-    on = run_one(load_scenario(RAMP, base + ["rsc=true"]))
+    scn = ROOT / "scenarios" / "standard" / "exit_ramp_rsc_solid.toml"  # solid cargo at 68.5 km/h, rsc = true
+    off = run_one(load_scenario(scn, ["rsc=false"]))
+    on = run_one(load_scenario(scn))
+    assert on["metrics"]["speed_end_kmh"] < 50.0
     assert off["status"] == "wheel_lift_off" and off["metrics"]["lift_off_unit"] == "trailer"
     assert "rsc_active_s" not in off["metrics"]
     m = on["metrics"]
