@@ -163,3 +163,17 @@ def test_no_low_speed_swept_path_of_the_tractor_semitrailer_clears_the_iso3888_2
     assert truck.min() >= 1, "some path of the family clears the course"
     assert tractor.min() >= 1  # the tractor alone already touches one (its 8.6 m footprint in 13.5 m gaps)
     print(f"fewest cones hit over {len(paths)} paths: tractor-semitrailer {truck.min()}, tractor {tractor.min()}, car {car.min()}")
+
+
+def test_a_closed_loop_runs_manoeuvre_starts_with_its_driver():
+    """The driver steers from the start: a lift-off on the exit ramp (no open-loop input) is the manoeuvre's,
+    not an overload at rest (the sweeps' status ``overloaded``); without a driver: the first input's time."""
+    from tankmj.sim.overload import apply_overload, manoeuvre_start_s
+
+    ramp = load_scenario(ROOT / "scenarios" / "standard" / "exit_ramp.toml")
+    assert manoeuvre_start_s(ramp) == 0.0
+    res = {"status": "wheel_lift_off", "metrics": {"lift_off_t_s": 3.6, "lift_off_wheel": "axle5_right"}}
+    assert apply_overload(ramp, res)["status"] == "wheel_lift_off"
+    open_loop = load_scenario(ROOT / "scenarios" / "standard" / "straight_braking.toml")
+    assert manoeuvre_start_s(open_loop) == pytest.approx(1.0, abs=0.01)
+    assert apply_overload(open_loop, {**res, "metrics": {"lift_off_t_s": 0.5}})["status"] == "overloaded"

@@ -9,8 +9,12 @@ THRESHOLD_KEYS = ("rollover_threshold_g", "rollover_threshold_liftoff_g", "rollo
 
 
 def manoeuvre_start_s(scn, step_s: float = 0.001) -> float:
-    """When the first input (steer or brake) leaves zero, in s after settling; inf when neither does."""
+    """When the first input (steer or brake) leaves zero, in s after settling; inf when neither does; 0 with a
+    driver (it steers from the start: a closed-loop run's lift-off is the manoeuvre's, not an overload)."""
     import numpy as np
+
+    if getattr(scn, "driver", None) is not None:
+        return 0.0
 
     t = np.arange(0.0, float(scn.duration_s) + step_s, step_s)
     start = float("inf")
