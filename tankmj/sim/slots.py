@@ -106,9 +106,7 @@ class Slots:
         K.state.active[s], K.state.failed[s] = 1, 0
         K.road.on[s] = 0  # the flat road until the run sets its own (set_road)
         _tyres_lmu(K.road, s, veh.params)
-        C = self.control
-        C.open_loop.on[s] = C.speed_hold.on[s] = 0
-        C.driver.on[s] = C.speed.on[s] = C.antilock.on[s] = C.rsc.on[s] = 0
+        control.off(self.control, s)
 
     def set_road(self, s: int, arrays) -> None:
         """Slot ``s`` on the road of ``arrays`` (:class:`tankmj.sim.roads.RoadArrays`; None: the flat road);
@@ -269,9 +267,7 @@ class Slots:
         """``n`` steps of every active slot with the inputs as they are (no controllers, no records); False
         when one failed (``failure``; it is not stepped again)."""
         was = self.kernel.state.failed.copy()
-        C = self.control
-        for c in (C.open_loop, C.speed_hold, C.driver, C.speed, C.antilock, C.rsc):
-            c.on[:] = 0
+        control.off(self.control)
         self.slot.own[:] = -int(n)
         self.run(0, int(n), 1, *self._no_records)
         return not ((self.kernel.state.failed != 0) & (was == 0)).any()

@@ -26,7 +26,7 @@ from numba import njit
 from . import antilock, driver, open_loop, rsc, speed, speed_hold
 from .signals import N_SIG, SIG_STEER
 
-__all__ = ["Control", "new", "step", "N_SIG"]
+__all__ = ["Control", "new", "off", "step", "N_SIG"]
 
 
 class Control(NamedTuple):
@@ -43,6 +43,13 @@ def new(n: int, n_wheels: int, ncol: int = 1) -> Control:
     return Control(speed_hold=speed_hold.new(n, n_wheels), open_loop=open_loop.new(n, ncol), driver=driver.new(n),
                    speed=speed.new(n), antilock=antilock.new(n, n_wheels), rsc=rsc.new(n, n_wheels),
                    sig=np.zeros((n, N_SIG)))
+
+
+def off(C: Control, s=slice(None)) -> None:
+    """Every controller of slot(s) ``s`` off (a slot's inputs then stay as its caller sets them)."""
+    for c in C:
+        if hasattr(c, "on"):
+            c.on[s] = 0
 
 
 @njit(inline="always")
