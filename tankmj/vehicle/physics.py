@@ -362,12 +362,14 @@ def _wheels(s, ix, p, u, x, mj, rd):
     c, tw, slip, diag = p.tyre[s].coef, tyres.tw, tyres.slip, x.diag[s]
     dt = p.dt[s]
     nw = ix.hub_site.shape[0]
-    for w in range(nw):
+    on_road = rd.on[s] != 0
+    # (the road's test outside the wheel loops: one loop for each ground, so that the plane's keeps its code)
+    for w in range(nw if on_road else 0):  # on a road: the contact in its tangent plane, into the same rows of tw
+        site, hb, sd = ix.hub_site[w], ix.hub_body[w], ix.spin_dof[w]
+        _road_contact(s, w, ix, c, tw, rd, site_xmat[site], site_xpos[site], cvel[hb], root, qvel[sd])
+    for w in range(0 if on_road else nw):
         site, hb, sd = ix.hub_site[w], ix.hub_body[w], ix.spin_dof[w]
         R = site_xmat[site]
-        if rd.on[s] != 0:  # on a road: the contact in its tangent plane, into the same rows of tw
-            _road_contact(s, w, ix, c, tw, rd, R, site_xpos[site], cvel[hb], root, qvel[sd])
-            continue
         hx, hy = R[0], R[3]  # the hub frame's x axis (heading), horizontal part
         nh = math.sqrt(hx * hx + hy * hy)
         hx, hy = hx / nh, hy / nh
@@ -432,15 +434,16 @@ def _wheels(s, ix, p, u, x, mj, rd):
             sg = 1.0 - 2.0 * ix.tyre_mirror[t]
             fx, fy, mz = tyre(c, t, tw[TW_KAPPA, t], sg * tw[TW_ALPHA, t], tw[TW_FZ, t], 0.0)
             tw[TW_FX, t], tw[TW_FY, t], tw[TW_MZ, t] = fx, sg * fy, sg * mz
-    for w in range(nw):
-        site, wb, sd = ix.hub_site[w], ix.wheel_body[w], ix.spin_dof[w]
-        t0, nt_w = ix.tyre_start[w], ix.tyre_count[w]
-        omega = qvel[sd]
+    for w in range(nw):  # the drive and brake torques on the spin dofs
+        sd = ix.spin_dof[w]
         tb = u.brake_torque[s, w] + u.brake_p[s, w] * p.brake_gain[s, w]
-        qfrc[sd] += u.drive[s, w] - tb * min(max(omega / p.spin_eps[s], -1.0), 1.0)
-        if rd.on[s] != 0:  # on a road: the forces in its tangent plane
-            _road_wheel_forces(w, t0, nt_w, tw, site_xpos[site], xfrc[wb], diag)
-            continue
+        qfrc[sd] += u.drive[s, w] - tb * min(max(qvel[sd] / p.spin_eps[s], -1.0), 1.0)
+    for w in range(nw if on_road else 0):  # on a road: the forces in its tangent plane
+        _road_wheel_forces(w, ix.tyre_start[w], ix.tyre_count[w], tw, site_xpos[ix.hub_site[w]], xfrc[ix.wheel_body[w]],
+                           diag)
+    for w in range(0 if on_road else nw):
+        site, wb = ix.hub_site[w], ix.wheel_body[w]
+        t0, nt_w = ix.tyre_start[w], ix.tyre_count[w]
         hx, hy = tw[TW_HX, t0], tw[TW_HY, t0]  # the heading, as the geometry pass found it
         lx, ly = -hy, hx
         cx, cy, cz_ = site_xpos[site, 0], site_xpos[site, 1], site_xpos[site, 2]
