@@ -73,7 +73,9 @@ def _child(argv: list[str], out: str) -> None:
         entry()
     except SystemExit as e:
         code = e.code if isinstance(e.code, int) else 1
-    Path(out).write_text(json.dumps({"rows": rows, "exit": code}))
+    from tankmj import warmup
+
+    Path(out).write_text(json.dumps({"rows": rows, "exit": code, "workers": warmup.finished()}))
 
 
 def measure(command: str, warm: bool = False, top: int = 12) -> dict:
@@ -101,9 +103,12 @@ def measure(command: str, warm: bool = False, top: int = 12) -> dict:
                 funcs[owner] += r["cpu"]
                 if r["name"] == owner:
                     count[owner] += 1
+            workers = data.get("workers", [])
             res[phase] = {
                 "exit": data["exit"], "wall_s": round(wall, 2),
-                "cpu_s": round((r1.children_user - r0.children_user) + (r1.children_system - r0.children_system), 2),
+                "cpu_s": round((r1.children_user - r0.children_user) + (r1.children_system - r0.children_system)
+                               + sum(w["cpu_s"] for w in workers), 2),
+                "warmup_worker_cpu_s": round(sum(w["cpu_s"] for w in workers), 2),
                 "compile_cpu_s": round(sum(r["cpu"] for r in rows), 2),
                 "compile_wall_s": round(sum(r["wall"] for r in rows), 2),
                 "groups": {k: round(v, 2) for k, v in sorted(groups.items(), key=lambda kv: -kv[1])},

@@ -127,6 +127,11 @@ def install(stream=None, delay_s: float = DELAY_S, claim=None) -> Notice:
     return _installed[0]
 
 
+def installed() -> Notice | None:
+    """The :class:`Notice` :func:`install` registered (None: none yet)."""
+    return _installed[0] if _installed is not None else None
+
+
 def uninstall() -> None:
     """Unregister the notice :func:`install` registered (if any)."""
     global _installed

@@ -140,6 +140,10 @@ class SlotRunner:
         self.sim_steps = 0
         self.batch_steps = 0
         first = [self.queue.pop() for _ in range(nslot)]
+        if first[0] not in self.prebuilt:  # (run_one started it before building its run)
+            from ..warmup import start
+
+            start(scns[first[0]], wheel_poses)  # on a cold cache the slot loop compiles in a worker meanwhile
         builds = [self._prepare(j) for j in first]
         self.slots = Slots([b.vehicle for b in builds], max(mode_records(sc) for sc in scns), nthread)
         self.lay = self.slots.layout
@@ -429,6 +433,9 @@ def run_one(scn: Scenario, out=None, progress=None, records: bool = False, deadl
     from ..log.runwriter import RunWriter
 
     t_wall = time.perf_counter()
+    from ..warmup import log_encoders, start
+
+    start(scn, wheel_poses=out is not None)  # on a cold cache the slot loop compiles in a worker meanwhile
     built = build(scn, progress)
     if deadline is not None:
         deadline.check()
@@ -444,6 +451,7 @@ def run_one(scn: Scenario, out=None, progress=None, records: bool = False, deadl
                                     "liquid_body": built.body.to_dict() if built.body is not None else None,
                                     "layout": lay.as_dict()})
         writer = RunWriter(log, scn.liquid, table, tank, lay, veh, (VEHICLE_FIELDS, LIQUID_FIELDS + slosh_fields(veh.slosh)))
+        log_encoders(writer)  # while a worker compiles the slot loop: the log's encoders here (tankmj.warmup)
     # a logged run: the objects made so far (the modules, the tables, the vehicle) out of the collector's way
     # while the writer thread allocates; a full collection walked them all, ~75 ms holding the GIL (the
     # run's thread waits for it between its compiled calls), about one logged run in ten. Not when the

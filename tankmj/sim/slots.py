@@ -222,15 +222,22 @@ class Slots:
         """One call of the slot loop (:func:`tankmj.sim.kernel.loop.slot_loop`) into ``records``, on
         ``nthread`` threads; returns the most steps any slot took in it."""
         self._next[0] = 0
-        args = (int(self._next.ctypes.data), int(max_rec), int(max_steps), int(every), self.kernel, self.control,
-                self.gathered, records, self.slot, picks)
+        args = self.arguments(max_rec, max_steps, every, records, picks)
         if self._call is None:
+            from ..warmup import wait
+
+            wait(slot_loop, args)  # a worker process compiling it for these types (tankmj.warmup): loaded, not compiled
             self._call = N.entry(slot_loop, args)
         others = [self._pool.submit(self._call, *args) for _ in range(self.nthread - 1)] if self._pool else []
         self._call(*args)
         for f in others:
             f.result()
         return int(self.slot.moved.max()) if self.nslot else 0
+
+    def arguments(self, max_rec: int, max_steps: int, every: int, records, picks) -> tuple:
+        """The slot loop's arguments for one call (:meth:`run`)."""
+        return (int(self._next.ctypes.data), int(max_rec), int(max_steps), int(every), self.kernel, self.control,
+                self.gathered, records, self.slot, picks)
 
     def close(self) -> None:
         """Stop the slot loop's threads (also when the slots are garbage-collected)."""
