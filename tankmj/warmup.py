@@ -158,6 +158,13 @@ def start(scn, wheel_poses: bool = False) -> bool:
         worker = procs.Worker(procs.context(), compile_slot_loop)
         worker.send(job)
         _pending = _Pending(sig, worker)
+        if len(_started) == 1:
+            # before multiprocessing's own exit handler (registered earlier, run later), which would join the
+            # daemon worker (it ignores SIGTERM) until it had compiled: a program that ends without running
+            # the slot loop (a bad input found by the build) ends at once
+            import atexit
+
+            atexit.register(stop)
         n = compilenote.installed()
         if n is not None:  # the worker says it (one line): this process does not repeat it
             n.said.add(compilenote.GROUPS["vehicle"][0])
