@@ -56,15 +56,18 @@ def test_the_stand_in_gives_the_runs_signature(overrides, wheel_poses):
     assert warmup.signature(slot_loop, args) == _run_signature(scn, wheel_poses)
 
 
-def test_the_signature_differs_with_the_records():
-    # (the check above is not vacuous: what the worker is given changes the types it compiles)
+def test_the_signature_sees_what_the_cargo_could_change():
+    # (the check above is not vacuous: a table array of another layout or dtype than the stand-in's empty
+    # table, as a liquid table could give, is another signature, which the worker would compile for nothing)
     scn = load_scenario(SCEN / "static.toml")
-    sigs = []
-    for poses in (True, False):
-        sl, args = warmup.stand_in(warmup.job_of(scn, poses))
-        sl.close()
-        sigs.append(warmup.signature(slot_loop, args))
-    assert sigs[0] != sigs[1]
+    sl, args = warmup.stand_in(warmup.job_of(scn, True))
+    sl.close()
+    base = warmup.signature(slot_loop, args)
+    K = args[4]
+    for tables in (K.tables._replace(coef=np.asfortranarray(K.tables.coef)),
+                   K.tables._replace(n_p=K.tables.n_p.astype(np.int32))):
+        other = args[:4] + (K._replace(tables=tables),) + args[5:]
+        assert warmup.signature(slot_loop, other) != base
 
 
 def test_cached_tells_a_compiled_signature_from_one_not_compiled(tmp_path, monkeypatch):
