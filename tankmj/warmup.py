@@ -6,23 +6,24 @@ liquid kernels (the liquid table's build, then the log encoders) and the vehicle
 that links them (:func:`tankmj.sim.kernel.loop.slot_loop`, most of the compile). The types the slot loop is
 compiled for depend on the vehicle file and the records only, not on the cargo: a vehicle carrying solid
 cargo (no liquid table needed) gives the same signature as the run's liquid-carrying one. So
-:func:`start` (called before the run is built) makes that stand-in vehicle's slots, and when the slot loop
-for their types is not in numba's cache yet, hands the compilation to a worker process (:mod:`tankmj.procs`;
-it compiles into the same cache, ``NUMBA_CACHE_DIR``). This process goes on building the run (the table),
-and :func:`wait`, at its first call of the slot loop, waits for the worker and then loads the slot loop
-from the cache instead of compiling it.
+:func:`start` (called before the run is built; for a sweep's batch engine, before its tables) makes that
+stand-in vehicle's slots, and when the slot loop for their types is not in numba's cache yet, hands the
+compilation to a worker process (:mod:`tankmj.procs`; it compiles into the same cache, ``NUMBA_CACHE_DIR``).
+This process goes on building the run (the table, the log: :func:`log_encoders`), and :func:`wait`, at its
+first call of the slot loop, waits for the worker and then loads the slot loop from the cache instead of
+compiling it.
 
 A worker that compiled other types than the run's (``wait`` compares them), failed, or died is not waited
 for (or no longer): this process compiles the slot loop itself, as without a worker. Only the ``tankmj``
-program's own process (not a worker, not under pytest) starts one (:func:`enabled`; ``TANKMJ_WARMUP=0``
-turns it off, ``=1`` on anywhere). The compile notice (:mod:`tankmj.compilenote`) says "compiling the
-vehicle kernels" from the worker, once.
+program's own process (not a worker, not under pytest) starts one, one at a time (:func:`enabled`;
+``TANKMJ_WARMUP=0`` turns it off, ``=1`` on anywhere); it is stopped when the program ends without having
+waited for it. The compile notice (:mod:`tankmj.compilenote`) says "compiling the vehicle kernels" from
+the worker, once.
 """
 
 from __future__ import annotations
 
 import os
-import sys
 import threading
 from dataclasses import dataclass
 
@@ -150,8 +151,8 @@ def start(scn, wheel_poses: bool = False) -> bool:
     except Exception:  # a bad input: the run's own build says what (one line), not this
         return False
     with _lock:
-        if sig in _started or cached(slot_loop, sig) is not False:
-            return False
+        if _pending is not None or sig in _started or cached(slot_loop, sig) is not False:
+            return False  # (one worker at a time: another is still compiling, not yet waited for)
         _started.add(sig)
         from . import compilenote, procs
 

@@ -190,3 +190,16 @@ def _alive(pid: int) -> bool:
             return f.read().split(")")[-1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_one_worker_at_a_time(monkeypatch):
+    # a second start (another group of a batch) while a worker compiles: none more (the one pending is the
+    # one the exit handler stops)
+    monkeypatch.setenv(warmup.ENV, "1")
+    w = _pending(("another",), 60)
+    try:
+        assert warmup.start(load_scenario(SCEN / "static.toml")) is False
+        assert warmup._pending.worker is w
+    finally:
+        warmup.stop()
+    assert not w.proc.is_alive()
