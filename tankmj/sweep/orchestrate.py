@@ -53,11 +53,7 @@ def build_tables(jobs, n_workers, engine, dask, say):
     from ..liquid.cache import prebuild
     from ..sim.scenario import scenario_from_dict
 
-    scns = [scenario_from_dict(j["data"], base_dir=j["base_dir"], name=j["name"]) for j in jobs]
-    if engine == "batch" and scns:  # on a cold cache the slot loop compiles in a worker meanwhile (tankmj.warmup)
-        from ..warmup import start
-
-        start(scns[0])
+    scns = (scenario_from_dict(j["data"], base_dir=j["base_dir"], name=j["name"]) for j in jobs)
     # (a compartmented tank's combined table is built by its first run: prebuild knows one fill)
     prebuild([(s.tank, s.density_kg_m3, s.fill) for s in scns if s.fills is None], n_workers, say=say)
 
