@@ -7,8 +7,9 @@ that links them (:func:`tankmj.sim.kernel.loop.slot_loop`, most of the compile).
 compiled for depend on the vehicle file and the records only, not on the cargo: a vehicle carrying solid
 cargo (no liquid table needed) gives the same signature as the run's liquid-carrying one. So
 :func:`start` (before the run is built: :func:`~tankmj.sim.runner.run_one`, and the batch engine before
-its first runs) makes that stand-in vehicle's slots, and when the slot loop for their types is not in numba's cache yet, hands the
-compilation to a worker process (:mod:`tankmj.procs`; it compiles into the same cache, ``NUMBA_CACHE_DIR``).
+its first runs) makes that stand-in vehicle's slots, and when the slot loop for their types is not in
+numba's cache yet, hands the compilation to a worker process (:mod:`tankmj.procs`; it compiles into the
+same cache, ``NUMBA_CACHE_DIR``).
 This process goes on building the run (the table, the log: :func:`log_encoders`), and :func:`wait`, at its
 first call of the slot loop, waits for the worker and then loads the slot loop from the cache instead of
 compiling it.
