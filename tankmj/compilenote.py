@@ -26,14 +26,14 @@ import time
 DELAY_S = 2.0
 
 #: the kernel groups by the tankmj subpackage of the function compiled: (what the line calls them, a rough
-#: figure of their cold compile in s on 2 cores, from benchmarks/compile_cost.py's main job: docs/vehicle.md
-#: "Compile cost")
+#: figure of their cold compile in s on 2 cores, from benchmarks/compile_cost.py's main job at load 1.5:
+#: docs/vehicle.md "Compile cost"; the vehicle's with the slot loop, in a worker at the first run)
 GROUPS = {
-    "vehicle": ("the vehicle kernels", 30),
-    "sim": ("the vehicle kernels", 30),
+    "vehicle": ("the vehicle kernels", 90),
+    "sim": ("the vehicle kernels", 90),
     "tank": ("the tank and liquid kernels", 15),
     "liquid": ("the tank and liquid kernels", 15),
-    "log": ("the log encoders", 5),
+    "log": ("the log encoders", 7),
 }
 
 

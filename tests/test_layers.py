@@ -15,7 +15,7 @@ LAYERS = [
     {"vehicle"},
     {"metrics"},
     {"log"},
-    {"sim"},
+    {"sim", "warmup"},  # warmup: the slot loop compiled in a worker, called by sim and calling it
     {"fmu", "sweep", "optimize"},
     {"report"},
     {"api", "sweep_cli", "cli", "__main__"},
