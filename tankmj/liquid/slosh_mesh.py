@@ -164,6 +164,30 @@ def _right_half(pieces):
     return out
 
 
+def _delaunay_ccw(pts):
+    """The Delaunay triangles of ``pts`` (m, 3) turned counter-clockwise, twice their signed areas before the
+    turn and their corners (m, 3, 2)."""
+    tri = Delaunay(pts).simplices
+    p = pts[tri]
+    area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1])
+    return np.where((area2 < 0)[:, None], tri[:, [0, 2, 1]], tri), area2, p
+
+
+def _p2_mesh(pts, tri, uniq, inv, mid, fs_ids, level, size) -> P2Mesh:
+    """The P2 mesh of the triangles ``tri`` of ``pts``, their edges ``uniq`` (``inv``: each triangle side's
+    edge, sides 01, 12, 20 in turn) with mid-nodes ``mid``; ``fs_ids`` the edges on the free surface (their
+    end-mid-end triples ordered along it, each from its lower h)."""
+    nodes = np.concatenate([pts, mid], 0)
+    m = len(tri)
+    tris6 = np.concatenate([tri, len(pts) + inv.reshape(3, m).T], 1)
+    a, b = uniq[fs_ids, 0], uniq[fs_ids, 1]
+    swap = pts[a, 0] > pts[b, 0]
+    a, b = np.where(swap, b, a), np.where(swap, a, b)
+    fs_edges = np.stack([a, len(pts) + fs_ids, b], -1)
+    fs_edges = fs_edges[np.argsort(nodes[fs_edges[:, 0], 0])]
+    return P2Mesh(nodes=nodes, tris=tris6, fs_edges=fs_edges, level=level, size=size)
+
+
 def liquid_mesh(sec: ConvexSection, level: float | None, size: float, half: bool = False) -> P2Mesh:
     """P2 mesh of {p in ``sec`` : v <= ``level``} with elements of about ``size`` (m); ``level`` None:
     the whole section (a full tank: no free surface, ``fs_edges`` empty, ``level`` its height).
@@ -227,10 +251,7 @@ def liquid_mesh(sec: ConvexSection, level: float | None, size: float, half: bool
         dist, _ = cKDTree(dense).query(inner)
         inner = inner[dist > 0.45 * size]
     pts = np.concatenate([bnd, inner], 0)
-    tri = Delaunay(pts).simplices
-    p = pts[tri]
-    area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1])
-    tri = np.where((area2 < 0)[:, None], tri[:, [0, 2, 1]], tri)
+    tri, area2, _ = _delaunay_ccw(pts)
     tri = tri[np.abs(area2) > 1e-10 * size * size]
     # P2: one node per edge
     ed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]], 0)
@@ -242,16 +263,7 @@ def liquid_mesh(sec: ConvexSection, level: float | None, size: float, half: bool
     on_axis = half & (pts[uniq[:, 0], 0] == 0.0) & (pts[uniq[:, 1], 0] == 0.0)
     wall_edge = (cnt == 1) & ~on_fs & ~on_axis
     mid[wall_edge] = project_to_wall(pieces, mid[wall_edge])
-    nodes = np.concatenate([pts, mid], 0)
-    m = len(tri)
-    tris6 = np.concatenate([tri, len(pts) + inv.reshape(3, m).T], 1)
-    fs_ids = np.nonzero((cnt == 1) & on_fs)[0]
-    a, b = uniq[fs_ids, 0], uniq[fs_ids, 1]
-    swap = pts[a, 0] > pts[b, 0]
-    a, b = np.where(swap, b, a), np.where(swap, a, b)
-    fs_edges = np.stack([a, len(pts) + fs_ids, b], -1)
-    fs_edges = fs_edges[np.argsort(nodes[fs_edges[:, 0], 0])]
-    return P2Mesh(nodes=nodes, tris=tris6, fs_edges=fs_edges, level=level, size=size)
+    return _p2_mesh(pts, tri, uniq, inv, mid, np.nonzero((cnt == 1) & on_fs)[0], level, size)
 
 
 def _sample_ring(ring: np.ndarray, size: float) -> np.ndarray:
@@ -305,10 +317,7 @@ def polygon_liquid_mesh(region, level: float, size: float) -> P2Mesh:
             dist, _ = cKDTree(dense).query(inner)
             inner = inner[dist > 0.45 * size]
         pts = np.concatenate([bnd, inner], 0)
-        tri = Delaunay(pts).simplices
-        p = pts[tri]
-        area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1])
-        tri = np.where((area2 < 0)[:, None], tri[:, [0, 2, 1]], tri)
+        tri, area2, p = _delaunay_ccw(pts)
         keep = np.abs(area2) > 1e-10 * size * size
         cen = p.mean(1)
         keep &= shapely.contains_xy(region, cen[:, 0], cen[:, 1])
@@ -327,13 +336,4 @@ def polygon_liquid_mesh(region, level: float, size: float) -> P2Mesh:
     inv = inv.ravel()
     mid = 0.5 * (pts[uniq[:, 0]] + pts[uniq[:, 1]])
     on_fs = (pts[uniq[:, 0], 1] == level) & (pts[uniq[:, 1], 1] == level) & (cnt == 1)
-    nodes = np.concatenate([pts, mid], 0)
-    m = len(tri)
-    tris6 = np.concatenate([tri, len(pts) + inv.reshape(3, m).T], 1)
-    fs_ids = np.nonzero(on_fs)[0]
-    a, b = uniq[fs_ids, 0], uniq[fs_ids, 1]
-    swap = pts[a, 0] > pts[b, 0]
-    a, b = np.where(swap, b, a), np.where(swap, a, b)
-    fs_edges = np.stack([a, len(pts) + fs_ids, b], -1)
-    fs_edges = fs_edges[np.argsort(nodes[fs_edges[:, 0], 0])]
-    return P2Mesh(nodes=nodes, tris=tris6, fs_edges=fs_edges, level=level, size=size)
+    return _p2_mesh(pts, tri, uniq, inv, mid, np.nonzero(on_fs)[0], level, size)
