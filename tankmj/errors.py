@@ -46,6 +46,15 @@ class UnknownKeyError(TankmjError):
         super().__init__(field, f"unknown key{detail}{hint}")
 
 
+def check_keys(d, allowed, where: str) -> None:
+    """:class:`UnknownKeyError` for the first key of the table ``d`` not in ``allowed`` (named ``where.key``,
+    the allowed keys listed: a set's sorted, a sequence's in its order)."""
+    for k in d:
+        if k not in allowed:
+            names = sorted(allowed) if isinstance(allowed, (set, frozenset, dict)) else allowed
+            raise UnknownKeyError(f"{where}.{k}", f"; allowed: {', '.join(names)}")
+
+
 class RunTimeout(_Picklable, Exception):
     """A run stopped at its wall-time limit (:class:`tankmj.sim.runner.Deadline`): not a user mistake (so
     not a TankmjError); a sweep makes it a ``timeout`` row. ``simulated_s``: how far the run had got (0

@@ -22,7 +22,7 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 
-from ..errors import TankmjError, UnknownKeyError
+from ..errors import TankmjError, UnknownKeyError, check_keys
 
 PARAM_KEYS = ("preview_s", "preview_min_m", "integral_s", "delay_s", "lag_s", "max_steer_deg", "max_rate_deg_s")
 DRIVER_KEYS = ("path_offset_m", "path", "speed_kmh", "coast_from_m", *PARAM_KEYS)
@@ -76,9 +76,7 @@ def _pairs(v, key: str, lo: float, hi: float) -> list:
 def driver_from_dict(d: dict, where: str = "driver") -> DriverSpec:
     if not isinstance(d, dict):
         raise TankmjError(where, f"must be a table, got {d!r}")
-    for k in d:
-        if k not in DRIVER_KEYS:
-            raise UnknownKeyError(f"{where}.{k}", f"; allowed: {', '.join(DRIVER_KEYS)}")
+    check_keys(d, DRIVER_KEYS, where)
     if "path" in d and "path_offset_m" in d:
         raise TankmjError(f"{where}.path", "give path or path_offset_m, not both")
     if "path" in d:

@@ -51,7 +51,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import TankmjError, UnknownKeyError
+from ..errors import TankmjError, check_keys
 from ..io import read_toml
 
 #: the longest interval a clothoid is sampled in (m)
@@ -245,9 +245,7 @@ def _table_list(d: dict, key: str, where: str, keys: tuple) -> list:
     if not isinstance(v, list) or not all(isinstance(e, dict) for e in v):
         raise TankmjError(f"{where}.{key}", "must be a list of tables ([[...]])")
     for i, e in enumerate(v):
-        for k in e:
-            if k not in keys:
-                raise UnknownKeyError(f"{where}.{key}[{i}].{k}", f"; allowed: {', '.join(keys)}")
+        check_keys(e, keys, f"{where}.{key}[{i}]")
     return v
 
 
@@ -255,9 +253,7 @@ def road_from_dict(d: dict, base: Path, where: str = "road") -> Road:
     """A :class:`Road` from a ``[road]`` table (a ``file`` relative to ``base``)."""
     if not isinstance(d, dict):
         raise TankmjError(where, f"must be a table, got {d!r}")
-    for k in d:
-        if k not in ROAD_KEYS:
-            raise UnknownKeyError(f"{where}.{k}", f"; allowed: {', '.join(ROAD_KEYS)}")
+    check_keys(d, ROAD_KEYS, where)
     if "file" in d:
         f = d["file"]
         if not isinstance(f, str) or not f.lower().endswith(".toml"):

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import TankmjError
+from ..errors import TankmjError, check_keys
 from .arcs import EightArc
 from .section import ConvexSection, circular, modified_oval, rectangular
 from .tank3d import Tank
@@ -193,12 +193,6 @@ def _num(d, key, where, default=None):
     return float(v)
 
 
-def _check_keys(d, allowed, where):
-    for k in d:
-        if k not in allowed:
-            raise TankmjError(f"{where}.{k}", f"unknown key; allowed: {', '.join(sorted(allowed))}")
-
-
 def roll_section_from_dict(d: dict, height: float, where="roll") -> ConvexSection:
     if not isinstance(d, dict):
         raise TankmjError(where, f'must be a table such as {{kind = "circular"}}, got {d!r:.60}; '
@@ -207,15 +201,15 @@ def roll_section_from_dict(d: dict, height: float, where="roll") -> ConvexSectio
     if kind not in _ROLL_KINDS:
         raise TankmjError(f"{where}.kind", f"unknown roll section {kind!r}; allowed: {', '.join(_ROLL_KINDS)}")
     if kind == "circular":
-        _check_keys(d, {"kind", "source", "diameter_m"}, where)
+        check_keys(d, {"kind", "source", "diameter_m"}, where)
         return circular(_num(d, "diameter_m", where, height))
     if kind == "modified_oval":
-        _check_keys(d, {"kind", "source", "width_m", "height_m", "side_radius_m"}, where)
+        check_keys(d, {"kind", "source", "width_m", "height_m", "side_radius_m"}, where)
         return modified_oval(_num(d, "width_m", where), _num(d, "height_m", where, height), _num(d, "side_radius_m", where))
     if kind == "rectangular":
-        _check_keys(d, {"kind", "source", "width_m", "height_m"}, where)
+        check_keys(d, {"kind", "source", "width_m", "height_m"}, where)
         return rectangular(_num(d, "width_m", where), _num(d, "height_m", where, height))
-    _check_keys(d, {"kind", "source", "width_m", "height_m", "R1_m", "R2_m", "R3_m", "R4_m", "R5_m", "Zc3_m"}, where)
+    check_keys(d, {"kind", "source", "width_m", "height_m", "R1_m", "R2_m", "R3_m", "R4_m", "R5_m", "Zc3_m"}, where)
     W = _num(d, "width_m", where)
     Hr = _num(d, "height_m", where, height)
     R = [_num(d, f"R{i}_m", where) for i in range(1, 6)]
@@ -233,7 +227,7 @@ def load_design(path: str | Path) -> Tank:
     if "mesh" in data:
         from .meshtank import mesh_source_from_dict, mesh_tank
 
-        _check_keys(data, {"name", "source", "mesh"}, "design")
+        check_keys(data, {"name", "source", "mesh"}, "design")
         src = mesh_source_from_dict(data["mesh"], path.resolve().parent)
         return mesh_tank(type(src)(src.file, src.placement, src.name or data.get("name", path.stem),
                                    src.source or data.get("source", "")))
@@ -241,7 +235,7 @@ def load_design(path: str | Path) -> Tank:
 
 
 def design_from_dict(data: dict, name="design") -> Tank:
-    _check_keys(data, {"name", "source", "longitudinal", "roll", "scaling", "reference_volume_m3", "optimisation",
+    check_keys(data, {"name", "source", "longitudinal", "roll", "scaling", "reference_volume_m3", "optimisation",
                        "bulkheads_m", "baffles_m"}, "design")
     if "longitudinal" not in data:
         raise TankmjError("longitudinal", "table is required")
@@ -256,7 +250,7 @@ def design_from_dict(data: dict, name="design") -> Tank:
     design_keys = {"H_m", "L_m", "R2_m", "R3_m", "R4_m", "Z3_m", "Z4_m", "Zc3_m"}
     radii_keys = {"H_m", "L_m", "R1_m", "R2_m", "R3_m", "R4_m", "R5_m", "Zc3_m"}
     allowed = design_keys | radii_keys | {"source", "min_radius_m"}
-    _check_keys(lo, allowed, "longitudinal")
+    check_keys(lo, allowed, "longitudinal")
     H = _num(lo, "H_m", "longitudinal")
     L = _num(lo, "L_m", "longitudinal")
     for k, v in (("H_m", H), ("L_m", L)):

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from ..errors import TankmjError
+from ..errors import TankmjError, check_keys
 from . import meshclip
 
 # shapely (the sections' polygons) is imported where it is used: a run of a tank of sections imports this
@@ -437,9 +437,7 @@ def mesh_source_from_dict(d: dict, base: Path, where: str = "mesh") -> MeshSourc
     """A :class:`MeshSource` from a ``[mesh]`` table (``file`` relative to ``base``)."""
     if not isinstance(d, dict):
         raise TankmjError(where, f"must be a table such as {{file = \"tank.stl\"}}, got {d!r:.60}")
-    for k in d:
-        if k not in MESH_KEYS:
-            raise TankmjError(f"{where}.{k}", f"unknown key; allowed: {', '.join(sorted(MESH_KEYS))}")
+    check_keys(d, MESH_KEYS, where)
     f = d.get("file")
     if not isinstance(f, str) or not f.lower().endswith(MESH_SUFFIXES):
         raise TankmjError(f"{where}.file", f"must be a mesh file ({', '.join(MESH_SUFFIXES)}), got {f!r}")
