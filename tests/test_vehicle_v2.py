@@ -115,7 +115,9 @@ SECOND = "tri_axle_tank_semitrailer"
 @pytest.mark.parametrize("manoeuvre, extra", [("rollover_threshold", ["duration_s=40"]), ("lane_change", []),
                                                ("straight_braking", ["duration_s=4"]), ("braking_in_turn", ["duration_s=6"])])
 def test_the_six_axle_vehicle_runs_the_standard_manoeuvres(manoeuvre, extra):
-    scn = load_scenario(ROOT / "scenarios" / "standard" / f"{manoeuvre}.toml", [f"vehicle={SECOND}"] + extra)
+    """Its layout is data: six axles named and loaded in every metric. At 30 % fill: half full, T3 overloads
+    its wide-base singles past the tyre file's FZMAX (a run says ``overloaded``, the sweep test below)."""
+    scn = load_scenario(ROOT / "scenarios" / "standard" / f"{manoeuvre}.toml", [f"vehicle={SECOND}", "fill=0.3"] + extra)
     r = run_one(scn)
     assert r["status"] in ("completed", "wheel_lift_off", "stopped"), r["message"]
     names = r["layout"]["axle_names"] if "layout" in r else None
