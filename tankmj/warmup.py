@@ -15,9 +15,11 @@ first call of the slot loop, waits for the worker and then loads the slot loop f
 compiling it.
 
 A worker that compiled other types than the run's (``wait`` compares them), failed, or died is not waited
-for (or no longer): this process compiles the slot loop itself, as without a worker. Only the ``tankmj``
-program's own process (not a worker, not under pytest) starts one, one at a time (:func:`enabled`;
-``TANKMJ_WARMUP=0`` turns it off, ``=1`` on anywhere); it is stopped when the program ends without having
+for (or no longer): this process compiles the slot loop itself, as without a worker. Off unless
+``TANKMJ_WARMUP=1`` (:func:`enabled`): a Ctrl-C in a first run's first seconds reached the worker's
+interpreter while it started and printed Python's fatal "init_import_site" error (tests/test_interrupts.py,
+one CI run in two); with it on, only the ``tankmj`` program's own process (not a worker, not under pytest)
+starts one, one at a time; it is stopped when the program ends without having
 waited for it. The compile notice (:mod:`tankmj.compilenote`) says "compiling the vehicle kernels" from
 the worker, once.
 """
@@ -65,12 +67,15 @@ def finished() -> list[dict]:
 
 
 def enabled() -> bool:
-    """Whether :func:`start` may start a worker: ``TANKMJ_WARMUP`` if set, else only in the ``tankmj``
-    program's own process (a compile notice armed, :func:`tankmj.compilenote.armed`), not in a worker
-    process of a pool (it has its own pool's compile) nor on a machine with one core."""
-    v = os.environ.get(ENV)
-    if v is not None:
-        return v.strip() not in ("", "0")
+    """Whether :func:`start` may start a worker: only with ``TANKMJ_WARMUP=1`` (see the module: off by
+    default), and then only in the ``tankmj`` program's own process (a compile notice armed,
+    :func:`tankmj.compilenote.armed`), not in a worker process of a pool (it has its own pool's compile) nor
+    on a machine with one core; ``TANKMJ_WARMUP=always`` anywhere (the tests)."""
+    v = (os.environ.get(ENV) or "").strip()
+    if v == "always":
+        return True
+    if v != "1":
+        return False
     if (os.cpu_count() or 1) < 2:
         return False
     import multiprocessing

@@ -148,15 +148,19 @@ def test_wait_does_not_wait_for_other_types_nor_a_dead_worker():
 
 
 def test_enabled_only_where_asked(monkeypatch):
-    monkeypatch.setenv(warmup.ENV, "0")
-    assert not warmup.enabled()
-    monkeypatch.setenv(warmup.ENV, "1")
-    assert warmup.enabled()
-    monkeypatch.delenv(warmup.ENV)
+    """Off by default and with 0; with 1 only in the program's own process (a compile notice armed); with
+    "always" anywhere."""
     from tankmj import compilenote
 
+    monkeypatch.setenv(warmup.ENV, "0")
+    assert not warmup.enabled()
+    monkeypatch.setenv(warmup.ENV, "always")
+    assert warmup.enabled()
+    monkeypatch.setenv(warmup.ENV, "1")
     if compilenote.armed() is None:  # under pytest, without the program's notice: no worker
         assert not warmup.enabled()
+    monkeypatch.delenv(warmup.ENV)
+    assert not warmup.enabled()
 
 
 def test_a_program_that_ends_before_the_run_leaves_no_worker(tmp_path):
@@ -170,7 +174,7 @@ def test_a_program_that_ends_before_the_run_leaves_no_worker(tmp_path):
         print(started, warmup._pending.worker.proc.pid if started else 0, flush=True)
         sys.exit(2)
     """)
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), warmup.ENV: "1"}
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), warmup.ENV: "always"}
     t0 = time.monotonic()
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     took = time.monotonic() - t0
@@ -195,7 +199,7 @@ def _alive(pid: int) -> bool:
 def test_one_worker_at_a_time(monkeypatch):
     # a second start (another group of a batch) while a worker compiles: none more (the one pending is the
     # one the exit handler stops)
-    monkeypatch.setenv(warmup.ENV, "1")
+    monkeypatch.setenv(warmup.ENV, "always")
     w = _pending(("another",), 60)
     try:
         assert warmup.start(load_scenario(SCEN / "static.toml")) is False
