@@ -296,9 +296,11 @@ def test_optimize_table_ctrl_c_keeps_rows_and_resumes(tmp_path):
 
 
 def _sweep(tmp_path, durations=(0.3, 0.4, 600.0)):
+    """Solid-cargo runs without brakes at a 0.5 ms step: the 600 s one steps for ~40 s (at 2 ms it ended
+    within the seconds a stopped command is given: a signal that did not stop it went unseen)."""
     p = tmp_path / "s.toml"
-    p.write_text(f'name = "sig"\nbase = "{BASE}"\n[set]\nsettle_s = 0.2\ncargo = "solid"\nbrake = {{kind = "none"}}\n'
-                 f"[axes]\nduration_s = {list(durations)}\n")
+    p.write_text(f'name = "sig"\nbase = "{BASE}"\n[set]\nsettle_s = 0.2\ntimestep_s = 5e-4\ncargo = "solid"\n'
+                 f'brake = {{kind = "none"}}\n[axes]\nduration_s = {list(durations)}\n')
     return p
 
 
@@ -313,7 +315,7 @@ def _rows(out):
 @pytest.mark.parametrize("engine,kind", [("serial", "term"), ("processes", "int"), ("batch", "ctrl-c"),
                                          ("dask", "ctrl-c")])
 def test_sweep_engines_stop_keep_rows_and_resume(tmp_path, engine, kind):
-    """A 3-run sweep (two short runs, one of 600 s simulated (~30 s of wall)), the signal after the first row: out within seconds, no
+    """A 3-run sweep (two short runs, one of 600 s simulated (~40 s of wall)), the signal after the first row: out within seconds, no
     process left (workers, fork server, dask's nanny and workers), no traceback (dask's workers ignore a
     terminal's Ctrl-C), the rows kept; the rerun runs only the runs without a row."""
     if engine == "dask":
@@ -323,7 +325,7 @@ def test_sweep_engines_stop_keep_rows_and_resume(tmp_path, engine, kind):
     rec, c = H.signal_case(args, kind, r"sweep: 1/3 runs done", env=_env())
     _stopped_cleanly(rec, kind, c)
     kept = _rows(out)
-    assert 1 <= len(kept) < 3 and len(set(kept)) == len(kept)
+    assert 1 <= len(kept) < 3 and len(set(kept)) == len(kept), f"{kept}\n{rec}\n{c.stderr[-3000:]}"
     # the rerun: it starts with only what is missing (interrupted again at its first line: the long run would take a while)
     rec2, c2 = H.signal_case(args, "ctrl-c", r"^sweep sig: ", env=_env())
     assert re.search(rf"3 runs, {len(kept)} done before, {3 - len(kept)} to run", c2.stderr), c2.stderr

@@ -193,6 +193,28 @@ def test_one_bad_run_in_a_batch_is_only_its_own_row(tmp_path):
     assert rows["r0001"]["status"] == "failed" and "H_m" in rows["r0001"]["message"]
 
 
+
+def test_a_batch_stops_when_told_even_with_its_long_run_in_flight(tmp_path, monkeypatch):
+    """The batch engine told to stop (``ctl.stop``, as an edited design file or a swallowed interrupt
+    leaves it) at its first row: the runs in flight that end within ``grace_s`` are rows, the long one
+    (600 s simulated, about ten seconds of stepping) is dropped then instead of being stepped to its end
+    (without the check it was a row)."""
+    from tankmj.sweep import engines, plan
+
+    p = _sweep(tmp_path, TINY_SET.replace("duration_s = 0.3\n", 'brake = {kind = "none"}\n')
+               + "[axes]\nduration_s = [0.3, 600.0, 0.4]\n")
+    ctl = engines.Control(grace_s=0.5)
+    got = []
+
+    def on_result(r):
+        got.append(r["run_id"])
+        ctl.stop("told to stop")
+
+    monkeypatch.setattr(engines, "BATCH_SIZE", 2)  # two slots: r0002 takes r0000's when it ends
+    engines.batch(plan(load_sweep(p)), on_result, 1, ctl)
+    assert got[0] == "r0000" and "r0001" not in got
+
+
 def test_short_duration_and_bad_reference_volume_are_refused(tmp_path):
     from tankmj.sim.scenario import load_scenario
     from tankmj.tank.configs import load_design

@@ -111,14 +111,16 @@ class SlotRunner:
     ({j: Deadline}), ``on_records``: {j: callback(records, slot, k, final)} called (on this thread, while
     the next call steps) with each new count ``k`` of run j's records, and with ``final`` at its end (then
     ``records`` is the run's own copy, slot 0); ``wheel_poses``: the records hold the wheel bodies' poses
-    (the log's 3D scene). ``records``: the results carry the 100 Hz columns."""
+    (the log's 3D scene). ``records``: the results carry the 100 Hz columns. ``abort()``: asked before
+    each call; True ends the loop there (the runs in flight get no result: a sweep that stops)."""
 
     def __init__(self, scns, nslot: int, nthread: int = 0, on_result=None, may_start=None, progress=None,
                  timeouts=None, built=None, deadlines=None, on_records=None, wheel_poses: bool = False,
-                 records: bool = False, raise_timeout: bool = False):
+                 records: bool = False, raise_timeout: bool = False, abort=None):
         self.scns = scns
         self.nslot = nslot
         self.on_result, self.may_start, self.progress = on_result, may_start, progress
+        self.abort = abort
         self.timeouts = timeouts
         self.prebuilt = dict(built or {})
         self.deadlines = dict(deadlines or {})
@@ -303,6 +305,9 @@ class SlotRunner:
         pool = ThreadPoolExecutor(1, thread_name_prefix="tankmj-slots")
         try:
             while self._occupied() and not self.stopped:
+                if self.abort is not None and self.abort():
+                    self.stopped = True
+                    break
                 if timed:  # the runs past their timeout: one clock read per call
                     now = time.monotonic()
                     for s in [s for s in self._occupied() if self.due_at[s] < now]:
@@ -386,7 +391,7 @@ class SlotRunner:
 
 
 def run_many(scns, nthread: int = 0, progress=None, slots: int | None = None, on_result=None, may_start=None,
-             stats: dict | None = None, timeouts=None) -> list[dict]:
+             stats: dict | None = None, timeouts=None, abort=None) -> list[dict]:
     """Run scenarios on the slot loop, grouped by vehicle file, time step and settling time; results in the
     order of ``scns``, each as :func:`run_one` returns it (without a log).
 
@@ -396,7 +401,8 @@ def run_many(scns, nthread: int = 0, progress=None, slots: int | None = None, on
     ``stats`` (a dict) receives the loop's figures: loop_s, sim_steps (the steps the runs needed),
     batch_steps (the sum over calls of the most steps a slot took: sim_steps / batch_steps is the mean
     number of slots stepped together), groups, slots. ``timeouts``: each run's wall-time limit in s (in the
-    order of ``scns``; None: none)."""
+    order of ``scns``; None: none). ``abort()``: asked before each stepping call; True: stop there, the
+    runs in flight get no result."""
     out = [None] * len(scns)
 
     def keep(k, r):
@@ -411,7 +417,7 @@ def run_many(scns, nthread: int = 0, progress=None, slots: int | None = None, on
     for idx in groups.values():
         n = len(idx) if slots is None else max(1, min(int(slots), len(idx)))
         g = SlotRunner([scns[k] for k in idx], n, nthread, lambda j, r, idx=idx: keep(idx[j], r), may_start, progress,
-                       timeouts=None if timeouts is None else [timeouts[k] for k in idx]).run()
+                       timeouts=None if timeouts is None else [timeouts[k] for k in idx], abort=abort).run()
         for key in ("loop_s", "sim_steps", "batch_steps"):
             st[key] += g[key]
         st["slots"] = max(st["slots"], n)

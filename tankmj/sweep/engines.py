@@ -45,6 +45,7 @@ class Control:
     def __init__(self, grace_s: float = 3.0, timeout_s=None, before_job=None, runner=None):
         self.runner = runner or run_job  # what a worker calls per job (a test may inject faults here)
         self.stopping = False
+        self.stopped_at = None  # time.monotonic() of the stop
         self.reason = ""
         self.grace_s = grace_s
         self._timeout = timeout_s
@@ -52,7 +53,11 @@ class Control:
 
     def stop(self, reason: str):
         if not self.stopping:
-            self.stopping, self.reason = True, reason
+            self.stopping, self.reason, self.stopped_at = True, reason, time.monotonic()
+
+    def past_grace(self) -> bool:
+        """Stopping for longer than ``grace_s``: the runs still in flight are dropped (not rows)."""
+        return self.stopping and time.monotonic() - self.stopped_at > self.grace_s
 
     def timeout(self, job) -> float:
         from .job import default_timeout_s
@@ -114,7 +119,9 @@ def batch(jobs, on_result, workers, ctl: Control):
     share a vehicle file, time step and settling time; a slot whose run ends takes the next queued run
     (:func:`tankmj.sim.runner.run_many`), and each run's row is written as soon as it ends. Each run is
     validated first; if the batch still fails as a whole, the runs without a row are run again one by one,
-    so a failure is only the failing run's row."""
+    so a failure is only the failing run's row. Once ``ctl.stopping`` no queued run takes a slot, and the
+    runs in flight get ``ctl.grace_s`` to finish (their rows) before they are dropped (not rows: a resume
+    runs them): a stop that comes without an interrupt (an edited design file) ends the batch too."""
     from ..sim.runner import run_many
 
     scns = []
@@ -138,7 +145,7 @@ def batch(jobs, on_result, workers, ctl: Control):
 
     try:
         run_many([sc for _, sc in scns], nthread=workers, slots=BATCH_SIZE, on_result=emit, may_start=ctl.may_start,
-                  timeouts=[ctl.timeout(j) for j, _ in scns])
+                  timeouts=[ctl.timeout(j) for j, _ in scns], abort=ctl.past_grace)
     except Exception:
         if not emitted and len(scns) == 1:
             on_result(ctl.runner(timed(scns[0][0], ctl)))
