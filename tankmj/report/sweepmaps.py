@@ -32,6 +32,7 @@ _LABELS = {
     "dlf_trailer_peak": "max trailer DLF (-)",
     "rwa": "rearward amplification (-)",
     "rollover_threshold_g": "rollover threshold (g)",
+    "critical_speed_kmh": "critical entry speed (km/h)",
 }
 _UNITS = (("_kg_m3", "kg/m³"), ("_kmh", "km/h"), ("_deg", "deg"), ("_psi", "psi"), ("_kpa", "kPa"),
           ("_hz", "Hz"), ("_g", "g"), ("_m", "m"), ("_s", "s"))
@@ -121,7 +122,8 @@ def sweep_report(out_dir) -> list[Path]:
     - ``ltr_peak_vs_fill.png``: LTR peak against fill, one line per tank;
     - ``ltr_dlf_vs_AXIS.png`` for each numeric axis: LTR peak and the largest trailer DLF against
       it, coloured by a second axis;
-    - ``rollover_threshold_g_vs_fill.png`` / ``rwa_vs_speed_kmh.png`` when those columns exist.
+    - ``rollover_threshold_g_vs_fill.png`` / ``rwa_vs_speed_kmh.png`` when those columns exist, and
+      ``critical_speed_kmh_vs_AXIS.png`` for each numeric axis of a ``[critical_speed]`` sweep.
 
     - ``map_METRIC_X_by_Y.png``: heat maps (:func:`heat_maps`) of the LTR peak, the rollover margin and the
       largest trailer DLF over two axes, faceted over a third; ``summary.md``: the worst cases (:func:`worst_cases`).
@@ -179,21 +181,28 @@ def sweep_report(out_dir) -> list[Path]:
             plt.close(fig)
         made.append(p)
 
-    if "fill" in axes and _is_numeric(axes["fill"]) and "ltr_peak" in cols:
+    def has(m):  # a column with numbers (a [critical_speed] sweep's rows leave the run metrics empty)
+        return m in cols and any(math.isfinite(_num(r.get(m))) for r in rows)
+
+    if "fill" in axes and _is_numeric(axes["fill"]) and has("ltr_peak"):
         color = "tank" if "tank" in axes and len(axes["tank"]) > 1 else None
         tank = "" if color else f", tank {axes['tank'][0] if 'tank' in axes else man.get('base_tank')}"
         figure("ltr_peak_vs_fill.png", "fill", ["ltr_peak"], color, f"{title}: LTR peak against fill{tank}")
     for x, vals in axes.items():
-        if not _is_numeric(vals):
+        if not _is_numeric(vals) or not has("ltr_peak"):
             continue
         color = _pick_color(axes, x)
         figure(f"ltr_dlf_vs_{x.replace('.', '_')}.png", x, ["ltr_peak", "dlf_trailer_peak"], color,
                f"{title}: LTR peak and max trailer DLF against {x}" + (f", by {color}" if color else ""))
     made += heat_maps(rows, axes, out / REPORT, title)
     made += threshold_maps(rows, axes, out / REPORT, title)
-    made.append(worst_cases(rows, axes, out / REPORT / "summary.md", title))
-    for m, x in (("rollover_threshold_g", "fill"), ("rwa", "speed_kmh")):
-        if m in cols and x in axes and _is_numeric(axes[x]) and any(math.isfinite(_num(r.get(m))) for r in rows):
+    if has("critical_speed_kmh"):
+        made.append(critical_speeds(rows, axes, out / REPORT / "summary.md", title))
+    else:
+        made.append(worst_cases(rows, axes, out / REPORT / "summary.md", title))
+    searched = [("critical_speed_kmh", x) for x in axes]  # a [critical_speed] sweep: against each numeric axis
+    for m, x in (("rollover_threshold_g", "fill"), ("rwa", "speed_kmh"), *searched):
+        if x in axes and _is_numeric(axes[x]) and has(m):
             color = _pick_color(axes, x)
             figure(f"{m}_vs_{x}.png", x, [m], color, f"{title}: {_axislabel(m)} against {x}"
                    + (f", by {color}" if color else ""))
@@ -359,6 +368,33 @@ def worst_cases(rows, axes, path: Path, title: str, n: int = 15) -> Path:
                                                                  f"{dlf:.3f}", r.get("lift_off_wheel") or "",
                                                                  r.get("lift_off_cause") or "",
                                                                  f"{t:.2f}" if math.isfinite(t) else ""]
+        lines.append("| " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text), what="out")
+    return path
+
+
+def critical_speeds(rows, axes, path: Path, title: str) -> Path:
+    """``summary.md`` of a ``[critical_speed]`` sweep: every search, the lowest critical speed first, with
+    its bracket, its runs and the wheel that lifted at the critical speed (and why); a search without a
+    bracket last, with its note."""
+    keys = [k for k in axes if len(axes[k]) > 1] or list(axes)
+
+    def key(r):
+        v = _num(r.get("critical_speed_kmh"))
+        return v if math.isfinite(v) else math.inf
+
+    cols = ["run"] + keys + ["critical speed (km/h)", "bracket (km/h)", "runs", "lift-off wheel", "cause", "note"]
+    lines = [f"# {title}: critical speeds", "",
+             f"{len(rows)} searches, the lowest critical entry speed first (the lowest speed tried at which a wheel "
+             "lifted or a cone was hit; the bracket's low end passed).", "",
+             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in sorted(rows, key=key):
+        v, lo = _num(r.get("critical_speed_kmh")), _num(r.get("critical_bracket_lo_kmh"))
+        cells = [r["run_id"]] + [_short(r[k]) for k in keys] + [
+            f"{v:.2f}" if math.isfinite(v) else "none", f"{lo:.2f}-{v:.2f}" if math.isfinite(v) else "",
+            str(r.get("critical_runs") or ""), r.get("critical_lift_off_wheel") or "", r.get("critical_lift_off_cause") or "",
+            r.get("message") or ""]
         lines.append("| " + " | ".join(cells) + " |")
     text = "\n".join(lines) + "\n"
     atomic_write(path, lambda tmp: Path(tmp).write_text(text), what="out")

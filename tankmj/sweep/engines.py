@@ -60,12 +60,12 @@ class Control:
         return self.stopping and time.monotonic() - self.stopped_at > self.grace_s
 
     def timeout(self, job) -> float:
-        from .job import default_timeout_s
+        from .job import job_timeout_s
 
         t = self._timeout
         if callable(t):
             return t(job)
-        return default_timeout_s(job["data"]) if t is None else float(t)
+        return job_timeout_s(job) if t is None else float(t)
 
     def may_start(self) -> bool:
         """Before each job: False once stopping (e.g. a design file changed: checked here)."""
@@ -119,7 +119,8 @@ def batch(jobs, on_result, workers, ctl: Control):
     share a vehicle file, time step and settling time; a slot whose run ends takes the next queued run
     (:func:`tankmj.sim.runner.run_many`), and each run's row is written as soon as it ends. Each run is
     validated first; if the batch still fails as a whole, the runs without a row are run again one by one,
-    so a failure is only the failing run's row. Once ``ctl.stopping`` no queued run takes a slot, and the
+    so a failure is only the failing run's row. Critical-speed searches (a sweep's ``[critical_speed]``)
+    run in rounds, one run of each search per batch (:func:`_search_rounds`). Once ``ctl.stopping`` no queued run takes a slot, and the
     runs in flight get ``ctl.grace_s`` to finish (their rows) before they are dropped (not rows: a resume
     runs them): a stop that comes without an interrupt (an edited design file) ends the batch too."""
     from ..sim.runner import run_many
@@ -133,7 +134,11 @@ def batch(jobs, on_result, workers, ctl: Control):
             on_result(bad)
         else:
             scns.append((j, sc))
-    if not scns:
+    searches = [j for j, _ in scns if j.get("critical")]
+    scns = [(j, sc) for j, sc in scns if not j.get("critical")]
+    if searches:
+        _search_rounds(searches, on_result, workers, ctl)
+    if not scns or ctl.stopping:
         return
     emitted = set()
 
@@ -156,6 +161,47 @@ def batch(jobs, on_result, workers, ctl: Control):
             if not ctl.may_start():
                 return
             on_result(ctl.runner(timed(j, ctl)))
+
+
+def _search_rounds(jobs, on_result, workers, ctl: Control):
+    """Critical-speed searches (:class:`tankmj.sim.critical.Search`) advanced together: each round runs the
+    next speed of every unfinished search as one batch, so a sweep of N searches takes the rounds of one
+    (about ten) instead of N times as many runs one after the other. A search ends as its row as soon as
+    it is done; a run past its timeout makes its search a ``timeout`` row; a stop (``ctl``) leaves the
+    unfinished searches without rows (a resume runs them again)."""
+    from ..sim.critical import Search
+    from ..sim.runner import run_many
+    from .job import at_speed, default_timeout_s, search_row
+
+    live = [(j, Search(**j["critical"])) for j in jobs]
+    wall = {j["run_id"]: 0.0 for j in jobs}
+    while live and ctl.may_start():
+        speeds = [s.next_speed() for _, s in live]
+        try:
+            res = run_many([at_speed(j, v) for (j, _), v in zip(live, speeds)], nthread=workers, slots=BATCH_SIZE,
+                           may_start=ctl.may_start, abort=ctl.past_grace,
+                           timeouts=[default_timeout_s(j["data"]) for j, _ in live])
+        except Exception:  # the round failed as a whole: each unfinished search on its own (its row says why)
+            for j, _ in live:
+                if not ctl.may_start():
+                    return
+                on_result(ctl.runner(timed(j, ctl)))
+            return
+        if any(r is None for r in res):  # stopped in the round: the searches in flight are not rows
+            return
+        still = []
+        for (j, s), v, r in zip(live, speeds, res):
+            wall[j["run_id"]] += r["wall_s"]
+            if r["status"] == "timeout":
+                on_result(blank_row(j["run_id"], "timeout", f"the run at {v:g} km/h: {r['message']}", wall[j["run_id"]]))
+                continue
+            s.record(v, r)
+            s.runs[-1]["simulated_s"] = r["simulated_s"]
+            if s.next_speed() is None:
+                on_result(search_row(s, blank_row(j["run_id"], "error", "", wall[j["run_id"]])))
+            else:
+                still.append((j, s))
+        live = still
 
 
 # --- processes -------------------------------------------------------------------------------------

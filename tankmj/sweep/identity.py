@@ -92,9 +92,12 @@ def changed_design_files(sweep: Sweep, files: dict) -> list[str]:
 def identity(sweep: Sweep, files: dict | None = None) -> dict:
     """What a sweep's results depend on, as compared on resume (plain JSON)."""
     files = design_files(sweep) if files is None else files
-    return {
+    ident = {
         "scenario_hash": sha({"base": sweep.base_data, "files": files})[:16],
         "set": [[k, v] for k, v in sweep.set],
         "axes": [[k, v] for k, v in sweep.axes],
         "code": code_version(),
     }
+    if sweep.critical is not None:  # (only when given: the identities of sweeps without it are as they were)
+        ident["critical_speed"] = dict(sweep.critical)
+    return ident

@@ -42,6 +42,18 @@ def backstop_s(timeout_s: float) -> float:
     return timeout_s + max(BACKSTOP_MIN_S, BACKSTOP_FRACTION * timeout_s)
 
 
+def job_timeout_s(job: dict) -> float:
+    """A job's timeout: its run's (:func:`default_timeout_s`), times the most runs of its critical-speed
+    search when it is one."""
+    t = default_timeout_s(job["data"])
+    c = job.get("critical")
+    if c:
+        from ..sim.critical import max_runs
+
+        t *= max_runs(c["lo_kmh"], c["hi_kmh"], c["tol_kmh"])
+    return t
+
+
 def with_timeout(job: dict, timeout_s: float) -> dict:
     """The job with its timeout (``timeout_s``), which :func:`run_job` turns into the run's Deadline."""
     return {**job, "timeout_s": float(timeout_s)}
@@ -67,6 +79,36 @@ def _why(e: BaseException) -> str:
     return f"{type(e).__name__}: {e}"
 
 
+def search_row(search, row: dict) -> dict:
+    """``row`` completed with a finished critical-speed search's result (its metrics; without a bracket
+    the message says why)."""
+    row.update(status="completed", message=search.note or "", metrics=search.metrics(),
+               simulated_s=sum(r.get("simulated_s", 0.0) for r in search.runs))
+    return row
+
+
+def at_speed(job: dict, v_kmh: float):
+    """The scenario of ``job`` at the entry speed ``v_kmh`` (a critical-speed search's run)."""
+    from ..sim.scenario import scenario_from_dict
+
+    return scenario_from_dict({**job["data"], "speed_kmh": v_kmh}, base_dir=job["base_dir"], name=job["name"])
+
+
+def _search(job: dict, row: dict, deadline) -> dict:
+    """The critical-speed search of ``job`` (:class:`tankmj.sim.critical.Search`), one run after another
+    under the job's one deadline; a job with a log writes each run's there (the last one stays)."""
+    from ..sim import runner
+    from ..sim.critical import Search
+
+    c = job["critical"]
+    search = Search(c["lo_kmh"], c["hi_kmh"], c["tol_kmh"])
+    while (v := search.next_speed()) is not None:
+        res = runner.run_one(at_speed(job, v), out=job.get("log"), deadline=deadline)
+        search.record(v, res)
+        search.runs[-1]["simulated_s"] = res["simulated_s"]
+    return search_row(search, row)
+
+
 def run_job(job: dict) -> dict:
     """Run one planned job (see :func:`tankmj.sweep.spec.plan`); returns a row or a retry result.
     ``job["timeout_s"]`` (optional): the run's wall-time limit from here (after the imports); past it the
@@ -89,6 +131,8 @@ def run_job(job: dict) -> dict:
             row.update(status="invalid", message=str(e))
             return row
         try:
+            if job.get("critical"):  # a critical-speed search: its runs one after the other, the row its result
+                return _search(job, row, deadline)
             res = runner.run_one(scn, out=job.get("log"), deadline=deadline)
         except RunTimeout as e:
             row.update(status="timeout", message=str(e), simulated_s=e.simulated_s)

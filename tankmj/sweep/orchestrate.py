@@ -60,7 +60,8 @@ def build_tables(jobs, n_workers, engine, dask, say):
 
 def choose_engine(jobs, workers=None, keep_logs=False) -> tuple[str, str]:
     """The fastest engine the sweep allows, and why: ``batch`` when every valid run shares one vehicle file,
-    time step and settling time (one batch group) and there are at least AUTO_BATCH_MIN_RUNS of them;
+    time step and settling time (one batch group) and there are at least AUTO_BATCH_MIN_RUNS of them (or
+    they are critical-speed searches: each takes ~10 runs, advanced together in rounds);
     ``serial`` for one run (or one core); else ``processes`` on the cores. ``keep_logs`` rules the batch out
     (it writes no logs)."""
     ok = [j for j in jobs if not j["error"]]
@@ -73,6 +74,9 @@ def choose_engine(jobs, workers=None, keep_logs=False) -> tuple[str, str]:
         why = "--keep-logs: the batch engine writes no logs"
     elif len(groups) > 1:
         why = f"the runs need {len(groups)} batch groups (vehicle file, time step or settling time differ)"
+    elif ok[0].get("critical"):  # searches advance in rounds, one run of each per batch
+        return "batch", (f"{len(ok)} critical-speed searches share one vehicle file, time step and settling "
+                         "time: one run of each per batch, in rounds")
     elif len(ok) < AUTO_BATCH_MIN_RUNS:
         why = f"{len(ok)} runs (< {AUTO_BATCH_MIN_RUNS}: too few to fill a batch)"
     else:

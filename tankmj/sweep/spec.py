@@ -45,7 +45,8 @@ from pathlib import Path
 from ..errors import TankmjError, UnknownKeyError
 from ..io import read_toml
 
-SWEEP_KEYS = ("name", "description", "base", "set", "axes")
+SWEEP_KEYS = ("name", "description", "base", "set", "axes", "critical_speed")
+CRITICAL_KEYS = ("lo_kmh", "hi_kmh", "tol_kmh")
 RANGE_KEYS = ("start", "stop", "num", "step")
 MAX_RUNS = 1_000_000
 
@@ -70,6 +71,7 @@ class Sweep:
     set: list  # [(key, value)], value as written
     axes: list  # [(key, [values])], values as written (ranges expanded)
     runs: list = field(default_factory=list)
+    critical: dict | None = None  # [critical_speed]: each row a search {lo_kmh, hi_kmh, tol_kmh} (tankmj.sim.critical)
 
     @property
     def axis_keys(self) -> list[str]:
@@ -298,17 +300,41 @@ def load_sweep(path: str | Path) -> Sweep:
                     if not isinstance(x, dict):
                         raise TankmjError(f"{where}.{k}", f"a whole {k} table must be a table, got {x!r}")
 
+    critical = _critical(raw.get("critical_speed"), keys)
     n = math.prod(len(v) for _, v in axes)
     width = max(4, len(str(n - 1)))
     runs = [Run(f"r{i:0{width}d}", dict(zip([k for k, _ in axes], combo)))
             for i, combo in enumerate(itertools.product(*[v for _, v in axes]))]
     return Sweep(path=path, name=name, description=desc, base_path=base_path, base_data=base_data,
-                 set=sets, axes=axes, runs=runs)
+                 set=sets, axes=axes, runs=runs, critical=critical)
+
+
+def _critical(table, keys) -> dict | None:
+    """``[critical_speed]`` checked: each row is then the critical-speed search over ``speed_kmh``
+    (:class:`tankmj.sim.critical.Search`), so the speed is the search's, not a key of the sweep."""
+    from ..sim import critical as cs
+
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise TankmjError("critical_speed", f"must be a table with {', '.join(CRITICAL_KEYS)} (each optional), got {table!r}")
+    for k in table:
+        if k not in CRITICAL_KEYS:
+            raise TankmjError(f"critical_speed.{k}", f"unknown key; allowed: {', '.join(CRITICAL_KEYS)}")
+    for where, k in keys:
+        if k.split(".")[0] == "speed_kmh":
+            raise TankmjError(f"{where}.{k}", "is the critical-speed search's own variable: remove it (the "
+                                              "[critical_speed] table's lo_kmh/hi_kmh bound it)")
+    lo, hi, tol = cs.check_bracket(table.get("lo_kmh", cs.LO_KMH), table.get("hi_kmh", cs.HI_KMH),
+                                   table.get("tol_kmh", cs.TOL_KMH),
+                                   names=("critical_speed.lo_kmh/hi_kmh", "critical_speed.tol_kmh"))
+    return {"lo_kmh": lo, "hi_kmh": hi, "tol_kmh": tol}
 
 
 def plan(sweep: Sweep) -> list[dict]:
-    """One job per run: ``{run_id, values, data, base_dir, name, error}``; ``error`` is the message
-    of the run's invalid scenario, or None. An unknown key (in any run) raises instead."""
+    """One job per run: ``{run_id, values, data, base_dir, name, error, critical}``; ``error`` is the
+    message of the run's invalid scenario, or None; ``critical``: the sweep's ``[critical_speed]`` (the job
+    is then a search) or None. An unknown key (in any run) raises instead."""
     from ..sim.scenario import scenario_from_dict
 
     swept = {k: "set" for k, _ in sweep.set} | {k: "axes" for k, _ in sweep.axes}
@@ -330,7 +356,7 @@ def plan(sweep: Sweep) -> list[dict]:
             msg = str(e)
             err = msg
         jobs.append({"run_id": r.run_id, "values": r.values, "data": data, "base_dir": str(sweep.base_path.parent),
-                     "name": data["name"], "error": err})
+                     "name": data["name"], "error": err, "critical": sweep.critical})
     if jobs and all(j["error"] for j in jobs):
         raise TankmjError("sweep", f"every run is invalid, e.g. {jobs[0]['run_id']}: {jobs[0]['error']}")
     return jobs

@@ -224,6 +224,8 @@ def check_manifest(out: Path, ident: dict, has_rows: bool) -> dict | None:
         changed.append("[set]")
     if old.get("axes") != json.loads(canon(ident["axes"])):
         changed.append("[axes]")
+    if old.get("critical_speed") != ident.get("critical_speed"):
+        changed.append("[critical_speed]")
     if old.get("code") != ident["code"]:
         oc = old.get("code") or {}
         changed.append(f"tankmj code (was {oc.get('version')} {oc.get('source_hash')}, now "
