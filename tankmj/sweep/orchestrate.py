@@ -283,7 +283,8 @@ def run_sweep(sweep_path, out_dir, workers=None, engine="processes", dask=None, 
         for j in invalid:  # known before running: a row at once
             on_result({"run_id": j["run_id"], "status": "invalid", "message": j["error"], "wall_s": 0.0,
                        "simulated_s": 0.0, "metrics": {}})
-        prog.say(f"sweep {sweep.name}: {len(jobs)} runs, {len(done)} done before, {len(runnable)} to run "
+        searches = " (each row a critical-speed search)" if sweep.critical else ""
+        prog.say(f"sweep {sweep.name}: {len(jobs)} runs{searches}, {len(done)} done before, {len(runnable)} to run "
                  f"({engine}{'' if engine == 'serial' else f', {n_workers} workers'}) -> {out / RESULTS}")
         if why:
             prog.say(f"sweep: engine {engine} (auto: {why})")
