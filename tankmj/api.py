@@ -102,9 +102,14 @@ def scenario_with(scenario, set=None, **overrides):
         data, base, name = read_toml(path, "scenario"), path.parent, path.stem
     else:
         raise TankmjError("scenario", f"must be a scenario file's path, a Scenario or a dict, got {type(scenario).__name__}")
+    written = data
     data = set_values(data, items)
-    return scenario_from_dict(data, base_dir=base, name=name, path=path,
-                              overrides=tuple(f"{k}={json.dumps(v, default=str)}" for k, v in items))
+    texts = tuple(f"{k}={json.dumps(v, default=str)}" for k, v in items)
+    if items:  # named for what it runs (tankmj.sim.naming.run_name), as load_scenario names a --set run
+        from .sim.naming import run_name
+
+        data["name"] = run_name(str(written.get("name") or name), written, texts)
+    return scenario_from_dict(data, base_dir=base, name=name, path=path, overrides=texts)
 
 
 def run(scenario, *, out=None, timeout_s: float | None = None, set=None, **overrides) -> Result:

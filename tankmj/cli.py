@@ -546,21 +546,10 @@ def cmd_optimize(a, argv_text):
 
 
 def cmd_run(a):
-    import dataclasses
-
     from .sim.runner import run_one, stderr_progress
     from .sim.scenario import load_scenario
 
-    scn = load_scenario(a.scenario, a.set)
-    if a.set:  # the run is named for what it runs (the log, the summary and compare's labels follow)
-        from .io import read_toml
-
-        from .report.summary import run_name
-
-        data = read_toml(Path(a.scenario), "scenario")
-        name = run_name(str(data.get("name") or Path(a.scenario).stem), data, a.set)
-        if name != scn.name:
-            scn = dataclasses.replace(scn, name=name, resolved={**scn.resolved, "name": name})
+    scn = load_scenario(a.scenario, a.set)  # named for what it runs (the log, the summary, compare's labels)
     if a.out and not a.out.lower().endswith(".mcap"):
         raise TankmjError("--out", f"must be an .mcap file, got {a.out!r}")
     if a.out and str(Path(a.out).parent) not in ("", "."):  # runs/case4_T3.mcap: the folder made as report's --out is

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from tankmj.cli import main
-from tankmj.report.summary import run_name, summary_lines
+from tankmj.report.summary import summary_lines
+from tankmj.sim.naming import run_name
 from tankmj.io import read_toml
 from tankmj.report import thesis_ref
 from tankmj.sim.scenario import load_scenario
@@ -45,6 +46,12 @@ def test_run_names_follow_the_overrides():
     assert _name(c4, "vehicle=tri_axle_tank_semitrailer", "fill=0.3") == "case4_T3+vehicle=tri_axle_tank_semitrailer+fill=0.3"
     assert _name(c2, "brake.pressure_psi=30", "tank=T3") == "case2_T3_brake30"
     assert _name(c4, 'name="mine"', "tank=T1") == "mine"
+    # the scenario itself carries the name, from the file and from Python alike
+    from tankmj.api import scenario_with
+
+    assert load_scenario(c4, ["tank=T1"]).name == scenario_with(c4, tank="T1").name == "case4_T1"
+    assert load_scenario(c4).name == scenario_with(c4).name == "case4_T3"
+    assert scenario_with(c2, set={"brake.pressure_psi": 30}).name == "case2_T5_brake30"
 
 
 # --- the thesis's values only for the thesis's cases ----------------------------------------------------------

@@ -468,10 +468,15 @@ def scenario_from_dict(data: dict, base_dir: str | Path | None = None, name: str
 
 
 def load_scenario(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
-    """Read a scenario TOML, apply ``KEY=VALUE`` overrides, validate and convert to SI."""
+    """Read a scenario TOML, apply ``KEY=VALUE`` overrides, validate and convert to SI. The scenario is
+    named for what it runs: the file's name with the overrides (:func:`tankmj.sim.naming.run_name`)."""
+    from .naming import run_name
+
     path = Path(path)
-    data = read_toml(path, "scenario")
+    raw = read_toml(path, "scenario")
     overrides = tuple(overrides)
-    data = apply_overrides(data, overrides)
+    data = apply_overrides(raw, overrides)
+    if overrides:
+        data["name"] = run_name(str(raw.get("name") or path.stem), raw, overrides)
     return scenario_from_dict(data, base_dir=path.resolve().parent, name=path.stem,
                               path=path.resolve(), overrides=overrides)
