@@ -665,32 +665,6 @@ def _size(n: int) -> str:
         n /= 1024
 
 
-def _numba_sizes(folder: Path) -> dict:
-    """Files and bytes of numba's compiled kernels in ``folder`` (this version of tankmj's sources), and of
-    the other versions beside it (folders of the same parent named by another source hash: stale after an
-    upgrade or an edit, safe to delete)."""
-    def walk(d: Path):
-        n = b = 0
-        for root, _, files in os.walk(d):
-            for f in files:
-                try:
-                    b += os.stat(os.path.join(root, f)).st_size
-                    n += 1
-                except OSError:
-                    pass
-        return n, b
-
-    files, size = walk(folder) if folder.is_dir() else (0, 0)
-    others = others_bytes = 0
-    parent = folder.parent
-    if folder.name and parent.is_dir() and parent.name == "numba":  # tankmj's own layout: numba/<source hash>
-        for d in parent.iterdir():
-            if d.is_dir() and d != folder:
-                others += 1
-                others_bytes += walk(d)[1]
-    return {"files": files, "bytes": size, "others": others, "others_bytes": others_bytes}
-
-
 def cmd_cache(a):
     from . import paths
     from .liquid import cache
@@ -710,23 +684,23 @@ def cmd_cache(a):
     except OSError as e:
         raise TankmjError("cache", f"{folder}: {e.strerror or e}") from None
     total = sum(e["bytes"] for e in ents)
-    numba = os.environ.get("NUMBA_CACHE_DIR") or str(paths.cache_dir("numba"))
-    kern = _numba_sizes(Path(numba))
+    numba = str(paths.numba_cache_dir())
+    kern = paths.numba_cache_usage(Path(numba))
     damaged = sum(1 for e in ents if "problem" in e)
     if a.json:
         print(json.dumps({"root": str(paths.cache_root()), "tables": str(folder), "entries": len(ents), "bytes": total,
                           "damaged": damaged, "enabled": cache.enabled(), "numba_cache_dir": numba,
-                          "numba_files": kern["files"], "numba_bytes": kern["bytes"],
-                          "numba_other_versions": kern["others"], "numba_other_versions_bytes": kern["others_bytes"],
+                          "numba_files": kern.files, "numba_bytes": kern.bytes,
+                          "numba_other_versions": kern.others, "numba_other_versions_bytes": kern.others_bytes,
                           **({"list": ents} if a.verbose else {})}, indent=1))
         return 0
     print(f"cache: {paths.cache_root()}")
     print(f"liquid tables: {folder}: {len(ents)} entr{'y' if len(ents) == 1 else 'ies'}, {_size(total)}"
           + (f", {damaged} damaged (rebuilt when next needed; tankmj cache info -v lists them)" if damaged else "")
           + ("" if cache.enabled() else f" (disabled by {cache.ENV_DISABLE})"))
-    print(f"numba kernels: {numba}: {kern['files']} files, {_size(kern['bytes'])} (compiled once per version of "
-          f"tankmj's sources)" + (f"; {kern['others']} other version{'s' if kern['others'] != 1 else ''} beside it, "
-                                  f"{_size(kern['others_bytes'])}" if kern["others"] else ""))
+    print(f"numba kernels: {numba}: {kern.files} files, {_size(kern.bytes)} (compiled once per version of "
+          f"tankmj's sources)" + (f"; {kern.others} other version{'s' if kern.others != 1 else ''} beside it, "
+                                  f"{_size(kern.others_bytes)}" if kern.others else ""))
     if a.verbose:
         for e in ents:
             if "problem" in e:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 ENV_CACHE_DIR = "TANKMJ_CACHE_DIR"
 
@@ -32,3 +33,43 @@ def cache_dir(kind: str) -> Path:
     if not kind or "/" in kind or "\\" in kind or kind in (".", ".."):
         raise ValueError(f"cache kind must be a plain folder name, got {kind!r}")
     return cache_root() / kind
+
+
+def numba_cache_dir() -> Path:
+    """numba's cache folder: ``NUMBA_CACHE_DIR`` (which :mod:`tankmj` sets to ``cache_dir("numba") / <a hash of
+    the package's sources>`` unless the user chose one)."""
+    own = os.environ.get("NUMBA_CACHE_DIR")
+    return Path(own) if own else cache_dir("numba")
+
+
+class KernelCacheUsage(NamedTuple):
+    files: int  # files of this version's compiled kernels
+    bytes: int
+    others: int  # other versions' folders beside it (stale after an upgrade or an edit, safe to delete)
+    others_bytes: int
+
+
+def numba_cache_usage(folder: Path) -> KernelCacheUsage:
+    """Files and bytes of numba's compiled kernels in ``folder`` (this version of tankmj's sources), and of
+    the other versions beside it (folders of the same parent named by another source hash: stale after an
+    upgrade or an edit, safe to delete)."""
+    def walk(d: Path):
+        n = b = 0
+        for root, _, files in os.walk(d):
+            for f in files:
+                try:
+                    b += os.stat(os.path.join(root, f)).st_size
+                    n += 1
+                except OSError:
+                    pass
+        return n, b
+
+    files, size = walk(folder) if folder.is_dir() else (0, 0)
+    others = others_bytes = 0
+    parent = folder.parent
+    if folder.name and parent.is_dir() and parent.name == "numba":  # tankmj's own layout: numba/<source hash>
+        for d in parent.iterdir():
+            if d.is_dir() and d != folder:
+                others += 1
+                others_bytes += walk(d)[1]
+    return KernelCacheUsage(files, size, others, others_bytes)
