@@ -171,7 +171,8 @@ class RunWriter:
         wp, wq = c.wheel_pos, c.wheel_quat
         cg = np.column_stack([c.liquid["cg_x_m"], c.liquid["cg_y_m"], c.liquid["cg_z_m"]])
         one = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-        F = np.column_stack([xp[:, 0], xq[:, 0], xp[:, 1], xq[:, 1], xp[:, 2], xq[:, 2], cg, one,
+        b = [c.bodies.index(name) for name in ("tractor", "trailer", "liquid")]  # the frames' order below
+        F = np.column_stack([xp[:, b[0]], xq[:, b[0]], xp[:, b[1]], xq[:, b[1]], xp[:, b[2]], xq[:, b[2]], cg, one,
                              np.concatenate([wp, wq], axis=2).reshape(n, -1)])
         items = self.rows(t[keep], [V[keep], W[keep], L[keep], T[keep]])
         items += self.frames(t[keep], F[keep])

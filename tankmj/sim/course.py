@@ -15,6 +15,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .kernel.state import B_TRACTOR, B_TRAILER
+
 #: ASSUMED: the base radius of a 500 mm road cone (ISO 3888-2 asks for cones at least 500 mm high)
 CONE_BASE_RADIUS_M = 0.15
 #: the semitrailer's front ahead of its kingpin (the thesis vehicle file: "kingpin 1 m behind its front")
@@ -71,11 +73,13 @@ def course_metrics(built, cols) -> dict:
     st, lat = np.array(road.cones).T
     xy = road.points(st, lat)[:, :2]
     prints = footprints(built.vehicle.p)
-    hit = cones_hit(xy, cols.body_pos[:, :2], cols.body_quat[:, :2], prints)
+    units = [B_TRACTOR, B_TRAILER]  # the footprints' order
+    pos, quat = cols.body_pos[:, units], cols.body_quat[:, units]
+    hit = cones_hit(xy, pos, quat, prints)
     first = None
     if hit.any():  # the first record at which any cone is touched
         for k in range(len(cols.t)):
-            if cones_hit(xy, cols.body_pos[k:k + 1, :2], cols.body_quat[k:k + 1, :2], prints).any():
+            if cones_hit(xy, pos[k:k + 1], quat[k:k + 1], prints).any():
                 first = float(cols.t[k])
                 break
     return {"cones_hit": int(hit.sum()), "first_cone_hit_t_s": first}

@@ -19,7 +19,7 @@ from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
 from .kernel.control import signals as G_
 from .kernel.control.signals import SIG_ABS
-from .kernel.state import B_TRAILER, M_FRONT_AXLE, M_TRACTOR, M_TRAILER, P_FRONT_AXLE, P_REAR_AXLE, Records
+from .kernel.state import B_TRAILER, M_FRONT_AXLE, M_TRACTOR, M_TRAILER, P_FRONT_AXLE, P_REAR_AXLE, PICK_BODIES, Records
 
 G = 9.80665
 
@@ -43,8 +43,9 @@ class Columns(NamedTuple):
     ``tankmj.vehicle.physics.D_*``, the layout's wheel order), ``surface_force`` (n, 3) the body force (tank
     frame, per unit mass) whose kineto-static free surface the liquid has (the measured one; with the
     dynamic liquid the one at the modes' effective slopes; None for solid cargo), ``body_pos`` /
-    ``body_quat`` (n, 3, 3 | 4) the tractor's, trailer's and liquid body's frames, ``wheel_pos`` /
-    ``wheel_quat`` (n, w, 3 | 4) the wheel bodies' (empty when not recorded)."""
+    ``body_quat`` (n, 3, 3 | 4) the frames of the bodies ``bodies`` names in that order (the tractor, the
+    trailer and the liquid body), ``wheel_pos`` / ``wheel_quat`` (n, w, 3 | 4) the wheel bodies' (empty when
+    not recorded)."""
 
     t: np.ndarray
     vehicle: dict
@@ -55,6 +56,7 @@ class Columns(NamedTuple):
     body_quat: np.ndarray
     wheel_pos: np.ndarray
     wheel_quat: np.ndarray
+    bodies: tuple = PICK_BODIES  # the names of body_pos / body_quat's second axis
 
     @property
     def fz(self) -> np.ndarray:
