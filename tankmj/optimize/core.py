@@ -33,6 +33,21 @@ class Evaluation:
         return self.ok and abs(self.eq) < FEAS_EQ and bool(np.all(self.cons >= FEAS_INEQ))
 
 
+class Memoized:
+    """A problem whose :meth:`evaluate` computes each design vector once (rounded to 1e-12: SLSQP asks for
+    the same point again for the objective, its constraints and their gradients) with its own
+    ``_evaluate(chi) -> Evaluation``; ``n_eval`` counts the designs computed."""
+
+    def evaluate(self, chi) -> Evaluation:
+        chi = np.asarray(chi, float)
+        key = tuple(np.round(chi, 12))
+        ev = self._cache.get(key)
+        if ev is None:
+            self.n_eval += 1
+            ev = self._cache[key] = self._evaluate(chi)
+        return ev
+
+
 @dataclass
 class OptimResult:
     x: np.ndarray

@@ -32,7 +32,7 @@ from ..liquid.solve import LiquidSolver
 from ..tank.arcs import FLAT_CURVATURE, MIN_RADIUS_M, EightArc, design_curvatures
 from ..tank.section import ConvexSection, circular, rectangular
 from ..tank.tank3d import Tank
-from .core import Evaluation, multistart
+from .core import Evaluation, Memoized, multistart
 from .plane import plane_liquid
 
 VARS = ("H", "L", "R2", "R3", "R4", "Z3", "Z4", "Zc3")
@@ -73,7 +73,7 @@ def radii_from_design(chi):
     return (1.0 / k1 if k1 > FLAT_CURVATURE else math.inf, 1.0 / k5 if k5 > FLAT_CURVATURE else math.inf)
 
 
-class PitchProblem:
+class PitchProblem(Memoized):
     def __init__(self, objective="dx", fill=0.5, ax_g=0.6, lateral="rectangular", weights=(0.5, 0.5), limits=None):
         if objective not in OBJECTIVES:
             raise TankmjError("objective", f"unknown objective {objective!r}; allowed: {', '.join(OBJECTIVES)}")
@@ -146,12 +146,8 @@ class PitchProblem:
             return 2 * tank.long.area + self.lim.width * tank.long.perimeter
         return tank.surface_area
 
-    def evaluate(self, chi) -> Evaluation:
-        chi = np.asarray(chi, float)
-        key = tuple(np.round(chi, 12))
-        if key in self._cache:
-            return self._cache[key]
-        self.n_eval += 1
+    def _evaluate(self, chi) -> Evaluation:
+        """The design ``chi`` evaluated (:meth:`Memoized.evaluate` calls it once per design)."""
         lim = self.lim
         H = chi[0]
         g = arc_constraints(chi, lim.H_max, lim.L_max, lim.r_min)
@@ -159,7 +155,6 @@ class PitchProblem:
             tank = self.build(chi)
         except TankmjError as e:
             ev = Evaluation(False, 1e3, np.array(g + [-1.0, -1.0]), -1.0, {"error": str(e)})
-            self._cache[key] = ev
             return ev
         vol = tank.volume
         area = self.wall_area(tank)
@@ -186,7 +181,6 @@ class PitchProblem:
             {"dX_m": dx, "dZ_m": dz, "Zcg_m": zcg, "Zcg0_m": z0, "volume_m3": vol, "wall_area_m2": area, "perimeter_m": perim,
              "long_perimeter_m": tank.long.perimeter},
         )
-        self._cache[key] = ev
         return ev
 
     # --- the search --------------------------------------------------------------------------------

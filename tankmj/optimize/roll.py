@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import TankmjError
 from ..tank.arcs import MIN_RADIUS_M, EightArc
 from ..tank.section import ConvexSection, circular
-from .core import Evaluation, multistart
+from .core import Evaluation, Memoized, multistart
 from .pitch import arc_constraints, radii_from_design
 from .plane import plane_liquid
 
@@ -37,7 +37,7 @@ ROLL_VARS = ("H", "W", "R2", "R3", "R4", "Z3", "Z4", "Zc3")
 ROLL_OBJECTIVES = ("dy", "mo", "yz", "sum-dy", "sum-yz")
 
 
-class RollProblem:
+class RollProblem(Memoized):
     EQUALITY_NAME = "cross-section area = reference"
     CONSTRAINT_NAMES = ("H <= H_max", "W <= W_max", "Z3 <= Zc3", "Zc3 <= Z4", "Zc3 - Z3 <= R3", "Z4 - Zc3 <= R3",
                         "Z4 <= H", "Z3 >= 0", "R1 >= r_min", "R1 > 0", "R5 >= r_min", "R5 > 0", "perimeter")
@@ -82,18 +82,13 @@ class RollProblem:
             self._levels[(key, fill)] = (s0.level, s1.level)
         return abs(s1.cg[0] - s0.cg[0]), s1.cg[1], s0.cg[1]
 
-    def evaluate(self, chi) -> Evaluation:
-        chi = np.asarray(chi, float)
-        key = tuple(np.round(chi, 12))
-        if key in self._cache:
-            return self._cache[key]
-        self.n_eval += 1
+    def _evaluate(self, chi) -> Evaluation:
+        """The design ``chi`` evaluated (:meth:`Memoized.evaluate` calls it once per design)."""
         g = arc_constraints(chi, self.H_max, self.W_max, self.r_min)
         try:
             sec = self.build(chi)
         except (TankmjError, ZeroDivisionError, ValueError) as e:
             ev = Evaluation(False, 1e3, np.array(g + [-1.0]), -1.0, {"error": str(e)})
-            self._cache[key] = ev
             return ev
         g.append((self.P_max - sec.perimeter) / self.P_max)
         l1, l2 = self.weights
@@ -110,7 +105,6 @@ class RollProblem:
                 total += l1 * dy / dy_ref + l2 * z / z_ref
         ev = Evaluation(True, float(total), np.array(g), (sec.area - self.area) / self.area,
                         {"dY_m": dys, "Z_m": zs, "area_m2": sec.area, "perimeter_m": sec.perimeter})
-        self._cache[key] = ev
         return ev
 
     def bounds(self):
