@@ -47,6 +47,17 @@ def _axislabel(key: str) -> str:
     return key
 
 
+def _save_png(fig, path: Path) -> Path:
+    """``fig`` written to ``path`` (atomically: a PNG is whole or absent) and closed."""
+    import matplotlib.pyplot as plt
+
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), what="out")
+    finally:
+        plt.close(fig)
+    return path
+
+
 def _num(s):
     try:
         v = float(s)
@@ -174,12 +185,7 @@ def sweep_report(out_dir) -> list[Path]:
         note = "; ".join(n for n in notes if n)
         fig.suptitle(suptitle + (f"\n({note})" if note else ""), fontsize=10)
         fig.tight_layout()
-        p = out / REPORT / name
-        try:
-            atomic_write(p, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), what="out")
-        finally:
-            plt.close(fig)
-        made.append(p)
+        made.append(_save_png(fig, out / REPORT / name))
 
     def has(m):  # a column with numbers (a [critical_speed] sweep's rows leave the run metrics empty)
         return m in cols and any(math.isfinite(_num(r.get(m))) for r in rows)
@@ -320,12 +326,7 @@ def heat_maps(rows, axes, folder: Path, title: str) -> list[Path]:
             fig.colorbar(im, ax=axs, shrink=0.9, label=mlabel.split(" (")[0])
             note = (f"worst case over {', '.join(others)}; " if others else "") + MARKS_NOTE
             fig.suptitle(f"{title}: {mlabel}\n({note})", fontsize=9)
-            p = folder / f"map_{m}_{_fname(x)}_by_{_fname(y)}.png"
-            try:
-                atomic_write(p, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), what="out")
-            finally:
-                plt.close(fig)
-            made.append(p)
+            made.append(_save_png(fig, folder / f"map_{m}_{_fname(x)}_by_{_fname(y)}.png"))
     return made
 
 
@@ -483,9 +484,4 @@ def threshold_maps(rows, axes, folder: Path, title: str) -> list[Path]:
     note = "r: lifted by roll, p: by pitch load transfer; >max: no run lifted" + (
         "; *: the liquid models disagree" if len(models) > 1 else "")
     fig.suptitle(f"{title}: the first steer that lifts a wheel\n({note})", fontsize=9)
-    p = folder / f"threshold_{_fname(steer)}_by_fill.png"
-    try:
-        atomic_write(p, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), what="out")
-    finally:
-        plt.close(fig)
-    return [p]
+    return [_save_png(fig, folder / f"threshold_{_fname(steer)}_by_fill.png")]
