@@ -133,49 +133,33 @@ def _integrands(h, v, dh, dv):
 
 
 @_jiti
+def _weighted_add(s, f, w):
+    """s + f w for the six moments' tuples (a Gauss rule's accumulation, no array)."""
+    return (s[0] + f[0] * w, s[1] + f[1] * w, s[2] + f[2] * w, s[3] + f[3] * w, s[4] + f[4] * w, s[5] + f[5] * w)
+
+
+@_jiti
 def _segment_moments(h0, v0, h1, v1, acc):
     """acc += the six contour integrals along the segment P0 -> P1 (3-point Gauss)."""
     dh, dv = h1 - h0, v1 - v0
-    s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+    s = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for q in range(3):
-        f0, f1, f2, f3, f4, f5 = _integrands(h0 + _GL3_T[q] * dh, v0 + _GL3_T[q] * dv, dh, dv)
-        wq = _GL3_W[q]
-        s0 += f0 * wq
-        s1 += f1 * wq
-        s2 += f2 * wq
-        s3 += f3 * wq
-        s4 += f4 * wq
-        s5 += f5 * wq
-    acc[0] += s0
-    acc[1] += s1
-    acc[2] += s2
-    acc[3] += s3
-    acc[4] += s4
-    acc[5] += s5
+        s = _weighted_add(s, _integrands(h0 + _GL3_T[q] * dh, v0 + _GL3_T[q] * dv, dh, dv), _GL3_W[q])
+    for k in range(6):
+        acc[k] += s[k]
 
 
 @_jit
 def _arc_gauss(ch, cv, r, ta, tb, out):
     """out = the six contour integrals along the arc from ta to tb (8-point Gauss)."""
     d = tb - ta
-    s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+    s = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for q in range(8):
         th = ta + d * _GL8_T[q]
         c, sn = math.cos(th), math.sin(th)
-        f0, f1, f2, f3, f4, f5 = _integrands(ch + r * c, cv + r * sn, -r * sn, r * c)
-        wq = _GL8_W[q]
-        s0 += f0 * wq
-        s1 += f1 * wq
-        s2 += f2 * wq
-        s3 += f3 * wq
-        s4 += f4 * wq
-        s5 += f5 * wq
-    out[0] = s0 * d
-    out[1] = s1 * d
-    out[2] = s2 * d
-    out[3] = s3 * d
-    out[4] = s4 * d
-    out[5] = s5 * d
+        s = _weighted_add(s, _integrands(ch + r * c, cv + r * sn, -r * sn, r * c), _GL8_W[q])
+    for k in range(6):
+        out[k] = s[k] * d
 
 
 @_jit

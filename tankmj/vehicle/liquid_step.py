@@ -269,6 +269,17 @@ def _extrapolated(v, prev, fresh):
     return 1.5 * v - 0.5 * prev, 2.0 * v - prev
 
 
+@njit(inline="always")
+def _extrapolated3(v0, v1, v2, lp, at, fresh):
+    """(the step's middle, its end) of a three-component drive (:func:`_extrapolated` of each, its value a
+    step before in ``lp[at:at + 3]``), which then holds this step's values."""
+    m0, e0 = _extrapolated(v0, lp[at], fresh)
+    m1, e1 = _extrapolated(v1, lp[at + 1], fresh)
+    m2, e2 = _extrapolated(v2, lp[at + 2], fresh)
+    lp[at], lp[at + 1], lp[at + 2] = v0, v1, v2
+    return (m0, m1, m2), (e0, e1, e2)
+
+
 @njit(cache=True)
 def _rigid_body_force(s, ix, p, mj, R):
     """The body force per unit mass (tank frame) of the vehicle's rigid-body motion at the tank's attitude
@@ -393,23 +404,11 @@ def liquid_after_step(s, ix, p, x, mj, tab):
         f0, f1, f2 = _rigid_body_force(s, ix, p, mj, R)
     else:
         f0, f1, f2 = -a0, -a1, -a2
-    # the kineto-static body force at the step's middle (m) and end (e)
-    fm0, fe0 = _extrapolated(f0, lp[LP_F], fresh)
-    fm1, fe1 = _extrapolated(f1, lp[LP_F + 1], fresh)
-    fm2, fe2 = _extrapolated(f2, lp[LP_F + 2], fresh)
-    am0, ae0 = _extrapolated(a0, lp[LP_A], fresh)
-    am1, ae1 = _extrapolated(a1, lp[LP_A + 1], fresh)
-    am2, ae2 = _extrapolated(a2, lp[LP_A + 2], fresh)
-    lm0, le0 = _extrapolated(al0, lp[LP_ALPHA], fresh)
-    lm1, le1 = _extrapolated(al1, lp[LP_ALPHA + 1], fresh)
-    lm2, le2 = _extrapolated(al2, lp[LP_ALPHA + 2], fresh)
-    wm0, we0 = _extrapolated(w0, lp[LP_W], fresh)
-    wm1, we1 = _extrapolated(w1, lp[LP_W + 1], fresh)
-    wm2, we2 = _extrapolated(w2, lp[LP_W + 2], fresh)
-    lp[LP_A], lp[LP_A + 1], lp[LP_A + 2] = a0, a1, a2
-    lp[LP_ALPHA], lp[LP_ALPHA + 1], lp[LP_ALPHA + 2] = al0, al1, al2
-    lp[LP_W], lp[LP_W + 1], lp[LP_W + 2] = w0, w1, w2
-    lp[LP_F], lp[LP_F + 1], lp[LP_F + 2] = f0, f1, f2
+    # the kineto-static body force at the step's middle (m) and end (e), and the modes' drives
+    (fm0, fm1, fm2), (fe0, fe1, fe2) = _extrapolated3(f0, f1, f2, lp, LP_F, fresh)
+    (am0, am1, am2), (ae0, ae1, ae2) = _extrapolated3(a0, a1, a2, lp, LP_A, fresh)
+    (lm0, lm1, lm2), (le0, le1, le2) = _extrapolated3(al0, al1, al2, lp, LP_ALPHA, fresh)
+    (wm0, wm1, wm2), (we0, we1, we2) = _extrapolated3(w0, w1, w2, lp, LP_W, fresh)
     if fe2 >= -MIN_BODY_FORCE_Z or fm2 >= -MIN_BODY_FORCE_Z:  # the body force must point down, clearly
         return
     sl = x.slosh[s]
