@@ -47,7 +47,7 @@ def test_search_without_a_bracket_says_which_end():
     assert "already at 20" in low["note"]
     high = _search(math.inf).result()
     assert high["critical_speed_kmh"] is None and high["bracket_kmh"] == [120.0, None] and len(high["runs"]) == 2
-    assert "up to 120" in high["note"]
+    assert "up to 120" in high["note"] and "no wheel lifts" in high["note"]
     assert _search(math.inf).metrics()["critical_speed_kmh"] is None
 
 
@@ -102,3 +102,11 @@ def test_the_shipped_critical_speed_sweep_plans():
     assert s.critical == {"lo_kmh": 30.0, "hi_kmh": 110.0, "tol_kmh": 0.5} and len(s.runs) == 10
     jobs = plan(s)
     assert not any(j["error"] for j in jobs) and all(j["critical"] == s.critical for j in jobs)
+
+
+def test_the_shipped_iso3888_2_search_plans():
+    from tankmj.sweep import plan
+
+    s = load_sweep(ROOT / "scenarios/sweeps/iso3888_2_first_cone.toml")
+    assert s.critical == {"lo_kmh": 10.0, "hi_kmh": 60.0, "tol_kmh": 1.0} and len(s.runs) == 6
+    assert not any(j["error"] for j in plan(s))

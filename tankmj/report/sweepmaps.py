@@ -202,7 +202,7 @@ def sweep_report(out_dir) -> list[Path]:
                f"{title}: LTR peak and max trailer DLF against {x}" + (f", by {color}" if color else ""))
     made += heat_maps(rows, axes, out / REPORT, title)
     made += threshold_maps(rows, axes, out / REPORT, title)
-    if has("critical_speed_kmh"):
+    if has("critical_runs"):  # a [critical_speed] sweep (its rows may all be without a bracket)
         made.append(critical_speeds(rows, axes, out / REPORT / "summary.md", title))
     else:
         made.append(worst_cases(rows, axes, out / REPORT / "summary.md", title))

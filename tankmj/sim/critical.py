@@ -48,6 +48,15 @@ def fails(res: dict) -> bool:
             or (m.get("cones_hit") or 0) > 0)
 
 
+def _what(run: dict) -> str:
+    """What made a failing run fail, in words."""
+    if run["status"] == "rolled_over":
+        return "the vehicle rolls over"
+    if (run["cones_hit"] or 0) > 0 and run["lift_off_wheel"] is None:
+        return f"a cone is hit ({run['cones_hit']})"
+    return "a wheel lifts" + (f" and a cone is hit ({run['cones_hit']})" if (run["cones_hit"] or 0) > 0 else "")
+
+
 class Search:
     """One critical-speed bisection: :meth:`next_speed` (None when done), then :meth:`record` with that
     run's result; :meth:`result` at the end."""
@@ -74,13 +83,15 @@ class Search:
         self.runs.append(run)
         if self._phase == "lo":
             if f:
-                self.note, self._phase = f"a wheel lifts already at {self.lo0:g} km/h (the bracket's low end)", "done"
+                self.note = f"{_what(run)} already at {self.lo0:g} km/h (the bracket's low end)"
+                self._phase = "done"
             else:
                 self._phase, self._pending = "hi", self.hi0
             return f
         if self._phase == "hi":
             if not f:
-                self.note, self._phase = f"no wheel lifts up to {self.hi0:g} km/h (the bracket's high end)", "done"
+                self.note = f"no wheel lifts, no cone is hit up to {self.hi0:g} km/h (the bracket's high end)"
+                self._phase = "done"
                 return f
             self.failed_at_hi, self._phase = run, "bisect"
         elif f:
