@@ -37,14 +37,18 @@ roll damping, the tyres' vertical damping, the pendulum's 2 zeta omega m1.
 **Tyres at speed** U > 0: lateral force -C alpha and aligning moment N alpha, alpha = v_lat / U - psi_w
 - delta (v_lat the contact point's lateral velocity, psi_w the wheel's heading, delta the steer of a
 steered axle), C, N at the static load (the reference Magic Formula, tests/reference_tire.py), no
-relaxation. Parked (U = 0): each axle group's mean contact point pinned (the tyres' standstill lateral
-damping is far stiffer than the inertia forces at these frequencies), which fixes y1, psi1 and gam.
+relaxation. Parked (U = 0), two models: each axle group's mean contact point pinned (``parked``; the tyres'
+standstill lateral damping is far stiffer than the inertia forces at these frequencies), which fixes y1, psi1
+and gam; or nothing pinned and each tyre's standstill slip a damper (``parked_damped``): a wheel that does
+not roll has no heading term in its slip, alpha = v_lat / v_min (v_min the slip's speed floor), so Fy = -C
+v_lat / v_min and Mz = N v_lat / v_min, with no lateral spring; its modes are the damped ones of (M, C, K).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import eig, null_space
@@ -109,6 +113,15 @@ class Liquid:
     @property
     def h0(self):
         return (self.M * self.zc - self.m1 * self.h1) / self.m0
+
+
+class ParkedMode(NamedTuple):
+    """A damped mode of the parked vehicle: its damped frequency (Hz; the ringing's), undamped natural
+    frequency (Hz) and damping ratio."""
+
+    frequency_hz: float
+    natural_hz: float
+    zeta: float
 
 
 @dataclass
@@ -354,22 +367,45 @@ class RollYaw:
         return J * keep
 
     # --- parked: pinned contacts ------------------------------------------------------------------------
-    def parked(self):
-        """(M, C, K) reduced to the coordinates the pinned contacts leave, and the map N (q = N r)."""
+    def parked(self, pin="group"):
+        """(M, C, K) reduced to the coordinates the pinned contacts leave, and the map N (q = N r); ``pin``:
+        ``group`` each axle group's mean contact point, ``tyre`` every tyre's contact point."""
         Mm, Cm, K = self.matrices()
         pts = self._tyre_points()
         Jcy = self._jac(lambda q: self._contacts(q)[:, 1])
-        groups = list(dict.fromkeys(a.group for a in self.ax))
-        A = np.array([np.mean([Jcy[t] for t, (k, _, _) in enumerate(pts) if self.ax[k].group == g], axis=0) for g in groups])
-        N = null_space(A)
+        if pin == "tyre":
+            A = Jcy
+        else:
+            groups = list(dict.fromkeys(a.group for a in self.ax))
+            A = np.array([np.mean([Jcy[t] for t, (k, _, _) in enumerate(pts) if self.ax[k].group == g], axis=0)
+                          for g in groups])
+        N = null_space(A, rcond=1e-8)  # (A's rows: central differences, exact to ~1e-10; tyres of an axle alike)
         return N.T @ Mm @ N, N.T @ Cm @ N, N.T @ K @ N, N
 
-    def parked_frequencies_hz(self):
-        Mr, _, Kr, N = self.parked()
+    def parked_frequencies_hz(self, pin="group"):
+        Mr, _, Kr, N = self.parked(pin)
         w2, V = eig(Kr, Mr)
         w2 = np.real(w2)
         o = np.argsort(w2)
         return np.sqrt(np.maximum(w2[o], 0.0)) / (2 * math.pi), N @ np.real(V[:, o])
+
+    # --- parked: the tyres' standstill slip as lateral dampers ----------------------------------------
+    def parked_damped(self, v_min):
+        """The parked vehicle's oscillatory modes, lowest first (:class:`ParkedMode` list), with no contact
+        pinned: each tyre's lateral force and aligning moment from its contact point's lateral velocity
+        v_lat over ``v_min`` (m/s), Fy = -C v_lat / v_min, Mz = N v_lat / v_min (the tyres' ``C``, ``N``; a
+        wheel at rest has no heading term in its slip), with the suspension, fifth wheel, vertical tyre and
+        pendulum damping of :meth:`matrices`: the eigenvalues of the first-order form of (M, C, K)."""
+        Mm, Cm, K = self.matrices()
+        Cl, _, _ = self.lateral(v_min)  # its K part is the heading term, which a wheel at rest does not have
+        n = self.n
+        A = np.block([[np.zeros((n, n)), np.eye(n)],
+                      [-np.linalg.solve(Mm, K), -np.linalg.solve(Mm, Cm + Cl)]])
+        lam = np.linalg.eigvals(A)
+        lam = lam[lam.imag > 1e-6]
+        lam = lam[np.argsort(lam.imag)]
+        return [ParkedMode(float(l.imag / (2 * math.pi)), float(abs(l) / (2 * math.pi)), float(-l.real / abs(l)))
+                for l in lam]
 
     # --- at speed ---------------------------------------------------------------------------------------
     def lateral(self, U):
