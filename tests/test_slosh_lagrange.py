@@ -1,8 +1,8 @@
 """tankmj against the independent Lagrange models of issue 22 (docs/slosh.md "The liquid in transients").
 
 - tests/reference_lagrange_roll.py: a yaw-roll model from a numeric Lagrangian with the lateral mode as a
-  pendulum; parked (pinned contacts) it gives the coupled roll-slosh modes, at speed (Magic Formula tyres,
-  K1 e + K2 e^5 springs) the ISO 14791 lane change;
+  pendulum; parked (pinned contacts, or the tyres' standstill slip as lateral dampers) it gives the coupled
+  roll-slosh modes, at speed (Magic Formula tyres, K1 e + K2 e^5 springs) the ISO 14791 lane change;
 - tests/reference_pitchplane.py: a pitch-plane model of the vehicle file in straight braking, the liquid
   kineto-static (three drives) or sloshing.
 
@@ -90,6 +90,39 @@ def tyres(p):
     return [Tyre(tire.vertical_stiffness, tire.vertical_damping) for _ in p.axles], tire
 
 
+#: the parked tyre's slip speed floor (m/s): tankmj's tyres take their slips over max(|vx|, 0.5 m/s)
+#: (tankmj/vehicle/physics.py, ``_wheels``), so a wheel at rest is a lateral damper C / 0.5 per tyre; the
+#: parked law the model's ``parked_damped`` is given
+V_MIN = 0.5
+
+
+def parked_tyres(p, F0):
+    """The model's tyres for the parked vehicle: vertical as :func:`tyres`, with each axle's cornering and
+    aligning stiffness per tyre (C, N at alpha = 0, the reference Magic Formula tests/reference_tire.py) at
+    its static load per tyre (``F0`` per axle, N)."""
+    import reference_tire as T
+    from reference_lagrange_roll import Tyre
+
+    ty, tire = tyres(p)
+    out = []
+    for k, a in enumerate(p.axles):
+        f = T.forces(tire, 0.0, np.array([-1e-4, 1e-4]), F0[k] / (2 * a.tires_per_side))
+        out.append(Tyre(ty[k].kz, ty[k].cz, -(f.fy[1] - f.fy[0]) / 2e-4, (f.mz[1] - f.mz[0]) / 2e-4))
+    return out
+
+
+@lru_cache(maxsize=None)
+def parked_model(variant="lagrange"):
+    """The model of the parked T3 half full with the tyres' standstill slip (``variant`` ``lagrange`` or
+    ``kernel``, with its liquid)."""
+    from reference_lagrange_roll import RollYaw
+
+    p, bodies = built_bodies()
+    ty, _ = tyres(p)
+    L = roll_liquid(kernel=variant == "kernel")
+    return RollYaw(p, bodies, parked_tyres(p, RollYaw(p, bodies, ty, L, variant).F0), L, variant)
+
+
 # --- the model itself ---------------------------------------------------------------------------
 
 
@@ -135,6 +168,24 @@ def test_roll_model_parked_modes():
     assert f_lag[1] / f_ker[1] - 1 == pytest.approx(0.09, abs=0.01)  # the upper mode: +9 % with the Lagrangian coupling
 
 
+def test_roll_model_parked_with_the_tyres_standstill_slip():
+    """The parked model with no contact pinned and each tyre's standstill slip a lateral damper C / v_min: the
+    two coupled modes (0.3681 / 0.8637 Hz damped, zeta 0.024 / 0.015 with the Lagrangian coupling; 0.3708 /
+    0.7919 Hz, zeta 0.025 / 0.013 with the kernel's former formulation), within 0.2 % of the pinned groups'
+    (0.3677 / 0.8622, 0.3705 / 0.7907); and as v_min -> 0 (an infinite damper) the modes of every tyre's
+    contact point pinned, an eigenproblem on the constraints' null space computed apart from the damped one."""
+    lag, ker = parked_model("lagrange"), parked_model("kernel")
+    dl, dk = lag.parked_damped(V_MIN)[:2], ker.parked_damped(V_MIN)[:2]
+    np.testing.assert_allclose([m.frequency_hz for m in dl], [0.3681, 0.8637], rtol=2e-3)
+    np.testing.assert_allclose([m.zeta for m in dl], [0.0244, 0.0153], rtol=0.02)
+    np.testing.assert_allclose([m.frequency_hz for m in dk], [0.3708, 0.7919], rtol=2e-3)
+    np.testing.assert_allclose([m.zeta for m in dk], [0.0253, 0.0126], rtol=0.02)
+    for model, d in ((lag, dl), (ker, dk)):
+        np.testing.assert_allclose([m.frequency_hz for m in d], model.parked_frequencies_hz()[0][:2], rtol=2e-3)
+        np.testing.assert_allclose([m.natural_hz for m in model.parked_damped(1e-6)[:2]],
+                                   model.parked_frequencies_hz(pin="tyre")[0][:2], rtol=1e-3)
+
+
 # --- against tankmj -----------------------------------------------------------------------------
 
 
@@ -151,17 +202,46 @@ def _peaks(x, dt, k=2, lo=0.2, hi=1.5):
     return np.sort(f[i[np.argsort(-X[i])][:k]])
 
 
+def _fit_modes(x, dt, f0):
+    """Damped sinusoids fitted to ``x`` (sampled at ``dt``) by least squares from the frequencies ``f0``: (the
+    frequencies (Hz), the damping ratios, the fit's rms residual over x's rms)."""
+    from scipy.optimize import least_squares
+
+    t = np.arange(len(x)) * dt
+
+    def model(q):
+        out = np.full_like(t, q[0])
+        for j in range(len(f0)):
+            a, b, f, z = q[1 + 4 * j:5 + 4 * j]
+            w = 2 * math.pi * f
+            out += np.exp(-z * w * t) * (a * np.cos(w * t) + b * np.sin(w * t))
+        return out
+
+    q0 = [x.mean()] + [v for f in f0 for v in (x.std(), x.std(), f, 0.01)]
+    r = least_squares(lambda q: model(q) - x, q0, x_scale="jac")
+    return r.x[3::4].copy(), r.x[4::4].copy(), float(np.std(r.fun) / np.std(x))
+
+
+#: the parked ringing's step (s). The braked wheels at rest chatter at 0.5 ms: their longitudinal slip over the
+#: 0.5 m/s floor makes Fx a stiff damper on the contact's slip velocity, applied explicitly, and it alternates step
+#: to step by 40-90 kN per wheel, which moves the coupled modes (fitted at 0.5 ms: 0.3708 / 0.8515 Hz). At 0.125 ms
+#: nothing chatters, and the modes are 0.5 ms's without the chatter (the tyres' longitudinal slip stiffness
+#: quartered: 0.3674 / 0.8627) and 0.0625 ms's (0.3673 / 0.8627) to 1e-4 (docs/slosh.md "The parked ringing")
+RINGING_STEP_S = 1.25e-4
+
+
 @lru_cache(maxsize=None)
-def parked_ringing():
-    """tankmj's parked T3 half full (slosh, undamped liquid, reaction on, tyres without relaxation, 0.5 ms),
-    released from a modal slope of 0.05: the spectral peaks of 60 s of the trailer's roll."""
+def parked_ringing_fit():
+    """tankmj's parked T3 half full (slosh, undamped liquid, reaction on, tyres without relaxation, brakes on,
+    :data:`RINGING_STEP_S`), released from a modal slope of 0.05: the trailer's roll over 60 s (sampled every 0.5
+    ms) and its two modes fitted (:func:`_fit_modes`, started from the spectral peaks)."""
     from stepping import step
     from tankmj.sim.build import build
     from tankmj.sim.scenario import load_scenario
     from tankmj.vehicle import liquid_step as L
 
     scn = load_scenario(LANE, ['liquid_model="slosh"', "slosh_damping_ratio=0.0", "speed_kmh=0", "hold_speed=false",
-                               "timestep_s=5e-4"])
+                               f"timestep_s={RINGING_STEP_S}"])
     veh = build(scn).vehicle
     veh.index = veh.index._replace(relax=0)
     veh.reset(0.0)
@@ -171,25 +251,35 @@ def parked_ringing():
     veh.state.slosh[0] = 0.0
     veh.state.slosh[0, 1, L.SL_S] = 0.05
     tr = veh.model.body("trailer").id
-    n = round(60.0 / dt)
+    every = round(5e-4 / dt)
+    n = round(60.0 / (every * dt))
     roll = np.empty(n)
     for i in range(n):
-        step(veh)
+        step(veh, every)
         roll[i] = _roll_angle(veh.data.xmat[tr])
-    return _peaks(roll, dt)
+    return _fit_modes(roll, every * dt, _peaks(roll, every * dt))
+
+
+def parked_ringing():
+    """The parked ringing's two mode frequencies (Hz, :func:`parked_ringing_fit`)."""
+    return parked_ringing_fit()[0]
 
 
 def test_parked_ringing_with_the_lagrangian_coupling():
-    """tankmj's two coupled roll-slosh modes against the model's Lagrangian coupling (0.3677 / 0.8622 Hz) within
-    1.5 %: the model reproduced tankmj's former kernel to 0.2 % / 1.1 % under that kernel's formulation (0.3705 /
-    0.7907 against 0.3698 / 0.7823 Hz), a difference of the model's (pinned contacts, a 60 s spectral peak).
-    Measured after the kernel change: 0.3688 / 0.8521 Hz (+0.3 % / -1.2 %)."""
-    from reference_lagrange_roll import RollYaw
-
-    p, bodies = built_bodies()
-    ty, _ = tyres(p)
-    f_lag = RollYaw(p, bodies, ty, roll_liquid(), "lagrange").parked_frequencies_hz()[0][:2]
-    np.testing.assert_allclose(parked_ringing(), f_lag, rtol=0.015)
+    """tankmj's two coupled roll-slosh modes against the model's Lagrangian coupling within 1 % (the issue's
+    figure): the pinned groups' 0.3677 / 0.8622 Hz and the tyres' standstill slip's 0.3681 / 0.8637 Hz (damped),
+    measured 0.3673 / 0.8627 Hz at 0.125 ms (-0.1 % / +0.06 % and -0.2 % / -0.1 %); the damping ratios (tyres,
+    suspensions, fifth wheel: measured 0.025 / 0.016) within 10 % of that model's 0.024 / 0.015 (+2 % / +6 %).
+    Under the kernel's former formulation, where the test ran at 0.5 ms and read spectral peaks, the model was
+    1.1 % above tankmj on the upper mode; at 0.125 ms the former kernel gives 0.3702 / 0.7916 Hz against the
+    model's 0.3705 / 0.7907 (docs/slosh.md "The parked ringing"): that 1.1 % was the 0.5 ms step's chatter."""
+    f, zeta, resid = parked_ringing_fit()
+    assert resid < 0.01  # two damped modes are the whole signal
+    lag = parked_model("lagrange")
+    np.testing.assert_allclose(f, lag.parked_frequencies_hz()[0][:2], rtol=0.01)
+    damped = lag.parked_damped(V_MIN)[:2]
+    np.testing.assert_allclose(f, [m.frequency_hz for m in damped], rtol=0.01)
+    np.testing.assert_allclose(zeta, [m.zeta for m in damped], rtol=0.10)
 
 
 @lru_cache(maxsize=None)

@@ -43,10 +43,14 @@ variants = {
     "drive at O, potential-flow I0": ("kernel", Liquid(**{**Lk.__dict__, "I0": Lq.I0}), {}),
     "solid": ("solid", Lq, {}),
 }
+# (the file's "tankmj former kernel (538d535; ...)" entries were measured on a checkout of 538d535, the merge before
+# the Lagrangian kernel, with its own parked test at 0.5 ms and this file's fit at 0.125 ms; the merge keeps them)
 if "parked" in want:
     for name, (var, L, kw) in variants.items():
         out["parked_hz"][name] = RollYaw(p, bodies, ty, L, var, **kw).parked_frequencies_hz()[0][:2].tolist()
-    out["parked_hz"]["tankmj (MuJoCo, slosh, 0.5 ms)"] = T.parked_ringing().tolist()
+    out["parked_hz"]["tankmj (MuJoCo, slosh, 0.125 ms, fitted)"] = T.parked_ringing().tolist()
+    out["parked_hz"]["lagrange, tyres' standstill slip (damped)"] = [m.frequency_hz for m in T.parked_model("lagrange").parked_damped(T.V_MIN)[:2]]
+    out["parked_hz"]["kernel, tyres' standstill slip (damped)"] = [m.frequency_hz for m in T.parked_model("kernel").parked_damped(T.V_MIN)[:2]]
     print(json.dumps(out["parked_hz"], indent=1), flush=True)
 
 # --- the lane change -------------------------------------------------------------------------------------
