@@ -120,8 +120,8 @@ def batch(jobs, on_result, workers, ctl: Control):
     (:func:`tankmj.sim.runner.run_many`), and each run's row is written as soon as it ends. Each run is
     validated first; if the batch still fails as a whole, the runs without a row are run again one by one,
     so a failure is only the failing run's row. Critical-speed searches (a sweep's ``[critical_speed]``)
-    run in rounds, one run of each search per batch (:func:`_search_rounds`). Once ``ctl.stopping`` no queued run takes a slot, and the
-    runs in flight get ``ctl.grace_s`` to finish (their rows) before they are dropped (not rows: a resume
+    run in rounds, one run of each search per batch (:func:`_search_rounds`). Once ``ctl.stopping`` no
+    queued run takes a slot, and the runs in flight get ``ctl.grace_s`` to finish (their rows) before they are dropped (not rows: a resume
     runs them): a stop that comes without an interrupt (an edited design file) ends the batch too."""
     from ..sim.runner import run_many
 
@@ -196,7 +196,6 @@ def _search_rounds(jobs, on_result, workers, ctl: Control):
                 on_result(blank_row(j["run_id"], "timeout", f"the run at {v:g} km/h: {r['message']}", wall[j["run_id"]]))
                 continue
             s.record(v, r)
-            s.runs[-1]["simulated_s"] = r["simulated_s"]
             if s.next_speed() is None:
                 on_result(search_row(s, blank_row(j["run_id"], "error", "", wall[j["run_id"]])))
             else:

@@ -83,7 +83,7 @@ def search_row(search, row: dict) -> dict:
     """``row`` completed with a finished critical-speed search's result (its metrics; without a bracket
     the message says why)."""
     row.update(status="completed", message=search.note or "", metrics=search.metrics(),
-               simulated_s=sum(r.get("simulated_s", 0.0) for r in search.runs))
+               simulated_s=sum(r["simulated_s"] for r in search.runs))
     return row
 
 
@@ -105,7 +105,6 @@ def _search(job: dict, row: dict, deadline) -> dict:
     while (v := search.next_speed()) is not None:
         res = runner.run_one(at_speed(job, v), out=job.get("log"), deadline=deadline)
         search.record(v, res)
-        search.runs[-1]["simulated_s"] = res["simulated_s"]
     return search_row(search, row)
 
 
