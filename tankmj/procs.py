@@ -18,8 +18,13 @@ that the workers' environment is this process's.
 
 **Signals.** A worker ignores SIGINT and SIGTERM (a terminal's Ctrl-C reaches the whole process group, a
 scheduler's SIGTERM maybe the whole cgroup): this process decides, and kills the workers it no longer
-wants. Each worker watches a pipe from this process and exits as soon as it closes, so a parent killed by
-SIGKILL (or the OOM killer) leaves no worker behind.
+wants. A new interpreter (the fork server; a ``spawn`` worker) starts with both blocked (:func:`held_signals`)
+and ignores them before it unblocks them (:mod:`tankmj._quiet_signals`, :func:`worker_main`); a worker
+forked from the server inherits the server's ignoring, so no worker can be stopped by them from its first
+instruction. A fork server interrupted while it still imports its preload (no worker forked from it yet) is
+killed by this process (:func:`ensure_forkserver`, :class:`Worker`): it would otherwise run on, deaf to
+signals, until its imports end (seconds). Each worker watches a pipe from this process and exits as soon as
+it closes, so a parent killed by SIGKILL (or the OOM killer) leaves no worker behind.
 
 **Running jobs.** :class:`Worker` is one process that runs one job at a time over a pipe (the sweep's
 engine schedules its own, with timeouts and retries); :func:`imap_unordered` runs a function over a list
@@ -30,6 +35,7 @@ caller's back, and the call returns within about a second.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pickle
@@ -52,6 +58,61 @@ notice: dict | None = None
 MAX_ATTEMPTS = 3  # worker deaths in one job (imap_unordered) before the job fails
 
 _lock = threading.Lock()
+#: the pid of the fork server :func:`ensure_forkserver` started that no worker has come from yet (still
+#: importing its preload, or just done), else None
+_unserved: int | None = None
+_HELD = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def held_signals():
+    """SIGINT and SIGTERM blocked in this thread for the block (they wait, they are not lost: a handler acts
+    on them when it ends), so that an interpreter started in it (the fork server, a ``spawn`` worker) inherits
+    them blocked and starts (Python's own start-up, before any module of ours can ignore them) deaf to them.
+    multiprocessing's resource tracker is started first, outside the block: its own start blocks the two
+    and then *unblocks* them (``multiprocessing.resource_tracker.ensure_running``, ``SIG_UNBLOCK`` after its
+    spawn), which inside the block would let the next interpreter start with them deliverable; a process's
+    first fork server started that way, and a Ctrl-C in its first milliseconds printed Python's fatal
+    "init_import_site" error or a KeyboardInterrupt traceback from its preload."""
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()  # a no-op while it runs: the block below stays a block
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+def _server_pid() -> int | None:
+    """The pid of this process's multiprocessing fork server (None: none started; another Python's layout)."""
+    from multiprocessing import forkserver
+
+    return getattr(getattr(forkserver, "_forkserver", None), "_forkserver_pid", None)
+
+
+def _kill_unserved_server() -> None:
+    """Kill (and reap) the fork server :func:`ensure_forkserver` started when no worker has come from it yet:
+    this process was interrupted while the server imported its preload, where it ignores signals and does not
+    yet watch whether this process lives. The next :func:`ensure_forkserver` starts another."""
+    global _unserved
+    from multiprocessing import forkserver
+
+    pid, _unserved = _unserved, None
+    fs = getattr(forkserver, "_forkserver", None)
+    if pid is None or fs is None or getattr(fs, "_forkserver_pid", None) != pid:
+        return
+    try:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    except OSError:
+        pass
+    # what ForkServer.ensure_running does when it finds its server dead
+    try:
+        os.close(fs._forkserver_alive_fd)
+    except (OSError, TypeError, AttributeError):
+        pass
+    fs._forkserver_address = fs._forkserver_alive_fd = fs._forkserver_pid = None
 
 
 def parent_path() -> list[str]:
@@ -79,35 +140,42 @@ def context():
 
 def ensure_forkserver() -> None:
     """Start multiprocessing's fork server (one per process) if it is not running, with this process's
-    ``sys.path`` (see the module's docstring); a no-op while it runs."""
+    ``sys.path`` (see the module's docstring) and SIGINT / SIGTERM blocked (:func:`held_signals`); a no-op while
+    it runs. Interrupted once the server is started (a signal held while it started acts as the block ends),
+    the server is killed: it is still importing its preload."""
+    global _unserved
     from multiprocessing import forkserver
 
     from .compilenote import armed
 
     names = ("PYTHONPATH", "PYTHONSAFEPATH", NOTICE_ENV, RESTORE_ENV)
     with _lock:
-        old = {k: os.environ.get(k) for k in names}
-        os.environ[RESTORE_ENV] = json.dumps({k: old[k] for k in names[:3]})
-        os.environ["PYTHONPATH"] = os.pathsep.join(parent_path())
-        os.environ["PYTHONSAFEPATH"] = "1"
-        note = armed()
-        if note is None:
-            os.environ.pop(NOTICE_ENV, None)
-        else:
-            os.environ[NOTICE_ENV] = json.dumps(note)
-        # SIGINT / SIGTERM blocked while the server is forked and exec'd (as multiprocessing does for its
-        # resource tracker): it starts with them blocked, so a Ctrl-C during its start-up (Python's own, before
-        # any module of ours can ignore them) does not kill it with a traceback; here they wait, not lost
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        before = _server_pid()
         try:
-            forkserver.ensure_running()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-            for k, v in old.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
+            with held_signals():
+                old = {k: os.environ.get(k) for k in names}
+                try:
+                    os.environ[RESTORE_ENV] = json.dumps({k: old[k] for k in names[:3]})
+                    os.environ["PYTHONPATH"] = os.pathsep.join(parent_path())
+                    os.environ["PYTHONSAFEPATH"] = "1"
+                    note = armed()
+                    if note is None:
+                        os.environ.pop(NOTICE_ENV, None)
+                    else:
+                        os.environ[NOTICE_ENV] = json.dumps(note)
+                    forkserver.ensure_running()
+                finally:
+                    for k, v in old.items():  # (still blocked: a signal cannot cut this short)
+                        if v is None:
+                            os.environ.pop(k, None)
+                        else:
+                            os.environ[k] = v
+                    now = _server_pid()
+                    if now is not None and now != before:
+                        _unserved = now
+        except BaseException:
+            _kill_unserved_server()
+            raise
 
 
 def restore_env() -> None:
@@ -200,11 +268,28 @@ class Worker:
         alive_r, self.alive_w = ctx.Pipe(duplex=False)
         # this process's environment now (TANKMJ_CACHE_DIR, TANKMJ_NO_CACHE, ... as a spawned child would have it)
         self.proc = ctx.Process(target=worker_main, args=(child, alive_r, target, dict(os.environ)), daemon=True)
-        self.proc.start()
-        child.close()
-        alive_r.close()
         self.job = None  # what the caller sent and has not had back (the caller's bookkeeping)
         self.deadline = None
+        global _unserved
+        try:
+            # a spawned worker is a new interpreter: it starts with the signals blocked (worker_main ignores
+            # them, then unblocks them); a forked one has the fork server's ignoring from its first instruction
+            with held_signals() if ctx.get_start_method() == "spawn" else contextlib.nullcontext():
+                self.proc.start()
+            if ctx.get_start_method() == "forkserver":
+                _unserved = None  # a worker came from it: it is past its preload, and watches this process
+        except BaseException:  # (a Ctrl-C while the fork server still imports: the server is ended too)
+            if self.proc.pid is not None:
+                self.kill()
+            else:
+                self.close()
+                if ctx.get_start_method() == "forkserver":
+                    _kill_unserved_server()
+            for c in (child, alive_r):
+                c.close()
+            raise
+        child.close()
+        alive_r.close()
 
     def send(self, job):
         self.conn.send(job)
