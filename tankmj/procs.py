@@ -66,22 +66,28 @@ _HELD = (signal.SIGINT, signal.SIGTERM)
 
 @contextlib.contextmanager
 def held_signals():
-    """SIGINT and SIGTERM blocked in this thread for the block (they wait, they are not lost: a handler acts
-    on them when it ends), so that an interpreter started in it (the fork server, a ``spawn`` worker) inherits
-    them blocked and starts (Python's own start-up, before any module of ours can ignore them) deaf to them.
-    multiprocessing's resource tracker is started first, outside the block: its own start blocks the two
-    and then *unblocks* them (``multiprocessing.resource_tracker.ensure_running``, ``SIG_UNBLOCK`` after its
-    spawn), which inside the block would let the next interpreter start with them deliverable; a process's
-    first fork server started that way, and a Ctrl-C in its first milliseconds printed Python's fatal
-    "init_import_site" error or a KeyboardInterrupt traceback from its preload."""
+    """SIGINT and SIGTERM held for the block: blocked in this thread, so that an interpreter started in it
+    (the fork server, a ``spawn`` worker) inherits them blocked and starts (Python's own start-up, before any
+    module of ours can ignore them) deaf to them; and, in the main thread, noted rather than acted on
+    (:func:`tankmj.interrupts.deferred`: the process's other threads do not block them, so the kernel hands
+    one to another thread, and Python would raise its KeyboardInterrupt in the main thread inside the block,
+    e.g. between the fork server's start and multiprocessing noting its pid). Either way one that comes
+    during the block acts when it ends. multiprocessing's resource tracker is started first: its own start
+    blocks the two and then *unblocks* them (``multiprocessing.resource_tracker.ensure_running``,
+    ``SIG_UNBLOCK`` after its spawn), which inside the block would let the next interpreter start with them
+    deliverable; a process's first fork server started that way, and a Ctrl-C in its first milliseconds
+    printed Python's fatal "init_import_site" error or a KeyboardInterrupt traceback from its preload."""
     from multiprocessing import resource_tracker
 
-    resource_tracker.ensure_running()  # a no-op while it runs: the block below stays a block
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+    from .interrupts import deferred
+
+    with deferred():
+        resource_tracker.ensure_running()  # a no-op while it runs: the block below stays a block
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def _server_pid() -> int | None:

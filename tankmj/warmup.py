@@ -15,13 +15,15 @@ first call of the slot loop, waits for the worker and then loads the slot loop f
 compiling it.
 
 A worker that compiled other types than the run's (``wait`` compares them), failed, or died is not waited
-for (or no longer): this process compiles the slot loop itself, as without a worker. Off unless
-``TANKMJ_WARMUP=1`` (:func:`enabled`): a Ctrl-C in a first run's first seconds reached the worker's
-interpreter while it started and printed Python's fatal "init_import_site" error (tests/test_interrupts.py,
-one CI run in two); with it on, only the ``tankmj`` program's own process (not a worker, not under pytest)
-starts one, one at a time; it is stopped when the program ends without having
-waited for it. The compile notice (:mod:`tankmj.compilenote`) says "compiling the vehicle kernels" from
-the worker, once.
+for (or no longer): this process compiles the slot loop itself, as without a worker. On by default in the
+``tankmj`` program's own process only (not a worker of a pool, not the Python API, not under pytest), one
+worker at a time; ``TANKMJ_WARMUP=0`` turns it off (:func:`enabled`). The worker cannot be stopped by a
+terminal's Ctrl-C or a group's SIGTERM from its first instruction: it is forked from the fork server of
+:mod:`tankmj.procs`, which starts with both signals blocked and ignores them before it unblocks them; this
+process ends it: at its first slot-loop call (:func:`wait`, after the worker's answer or at once when it is
+of no use), at the interpreter's exit (:func:`stop`), and after an interrupt (``os._exit``) through the
+pipe the worker watches. The compile notice (:mod:`tankmj.compilenote`) says "compiling the vehicle
+kernels" from the worker, once.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import os
 import threading
 from dataclasses import dataclass
 
-#: the environment variable that turns the worker off ("0") or on ("1") whatever :func:`enabled` decides
+#: the environment variable that turns the worker off ("0"), or on anywhere ("always"; :func:`enabled`)
 ENV = "TANKMJ_WARMUP"
 
 
@@ -67,14 +69,14 @@ def finished() -> list[dict]:
 
 
 def enabled() -> bool:
-    """Whether :func:`start` may start a worker: only with ``TANKMJ_WARMUP=1`` (see the module: off by
-    default), and then only in the ``tankmj`` program's own process (a compile notice armed,
-    :func:`tankmj.compilenote.armed`), not in a worker process of a pool (it has its own pool's compile) nor
-    on a machine with one core; ``TANKMJ_WARMUP=always`` anywhere (the tests)."""
-    v = (os.environ.get(ENV) or "").strip()
+    """Whether :func:`start` may start a worker: in the ``tankmj`` program's own process (a compile notice
+    armed, :func:`tankmj.compilenote.armed`), not in a worker process of a pool (it has its own pool's
+    compile) nor on a machine with one core; never with ``TANKMJ_WARMUP=0`` (or ``off``, ``no``, ``false``);
+    ``TANKMJ_WARMUP=always`` anywhere (the tests)."""
+    v = (os.environ.get(ENV) or "").strip().lower()
     if v == "always":
         return True
-    if v != "1":
+    if v in ("0", "off", "no", "false"):
         return False
     if (os.cpu_count() or 1) < 2:
         return False
@@ -162,20 +164,41 @@ def start(scn, wheel_poses: bool = False) -> bool:
         _started.add(sig)
         from . import compilenote, procs
 
-        worker = procs.Worker(procs.context(), compile_slot_loop)
-        worker.send(job)
-        _pending = _Pending(sig, worker)
-        if len(_started) == 1:
-            # before multiprocessing's own exit handler (registered earlier, run later), which would join the
-            # daemon worker (it ignores SIGTERM) until it had compiled: a program that ends without running
-            # the slot loop (a bad input found by the build) ends at once
-            import atexit
-
-            atexit.register(stop)
+        _stop_at_exit()
+        worker = None
+        try:
+            worker = procs.Worker(procs.context(), compile_slot_loop)
+            worker.send(job)
+            _pending = _Pending(sig, worker)
+        except BaseException:  # a Ctrl-C while it starts (procs ends a half-started one): none left behind
+            if _pending is None:
+                if worker is not None:
+                    worker.kill()
+                _started.discard(sig)
+            raise
         n = compilenote.installed()
         if n is not None:  # the worker says it (one line): this process does not repeat it
             n.said.add(compilenote.GROUPS["vehicle"][0])
     return True
+
+
+_at_exit = False
+
+
+def _stop_at_exit() -> None:
+    """:func:`stop` at the interpreter's exit, registered once, before the first worker starts and after
+    multiprocessing's own exit handler (so run before it), which would join the daemon worker (it ignores
+    SIGTERM) until it had compiled: a program that ends without running the slot loop (a bad input found by
+    the build, an error) ends at once. (A program that leaves by ``os._exit``, as ``tankmj`` does after an
+    interrupt, runs no exit handler: its worker sees its pipe from this process close and exits,
+    :func:`tankmj.procs.worker_main`.)"""
+    global _at_exit
+    if not _at_exit:
+        import atexit
+        import multiprocessing.util  # noqa: F401  (its exit handler registered first, so run last)
+
+        atexit.register(stop)
+        _at_exit = True
 
 
 def pending() -> bool:

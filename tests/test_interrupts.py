@@ -523,3 +523,36 @@ def test_ctrl_c_while_the_command_imports_its_libraries(tmp_path, delay_s):
     code, exit_s = c.finish()
     assert code == 130 and exit_s < EXIT_S and not H.has_traceback(c.stderr), (code, exit_s, c.stderr[-2000:])
     assert c.lines[-1] == "tankmj: interrupted" and H.session_left(c.sid) == []
+
+
+def _warmup_harness():
+    spec = importlib.util.spec_from_file_location("warmup_interrupts", ROOT / "benchmarks" / "warmup_interrupts.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("moment,kind,delay_s", [
+    ("server-site", "ctrl-c", 0.0),  # the fork server's interpreter inside its `site` import: the CI failure
+    ("server-site", "term", 0.0),
+    ("server-exec", "ctrl-c", 0.02),  # ~20 ms into the fork server's start-up
+    ("worker-start", "ctrl-c", 0.0),  # the warm-up worker just forked from the server
+    ("main-waiting", "term", 0.5),  # the worker compiling the slot loop, the program waiting for it
+])
+def test_ctrl_c_while_the_command_imports_and_starts_its_warm_up_worker(tmp_path, moment, kind, delay_s):
+    """A first `tankmj run` (an empty numba cache: the warm-up worker is started) gets a terminal's Ctrl-C
+    or a group SIGTERM at the moments its warm-up worker comes to life, hit deterministically by a wrapper
+    of the program (benchmarks/warmup_interrupts.py): no fatal error, no traceback, 128 + the signal with
+    tankmj's one line, no process left; a fork server caught in its start-up is gone when the command ends
+    (it was killed, not left to finish its imports). (No moment while the program itself compiles: a
+    signal there can be swallowed by numba's callbacks, with or without the worker; see the benchmark.)"""
+    W = _warmup_harness()
+    rec, c = W.case(moment, kind, tmp_path, delay_s, env=os.environ, solid=moment == "main-waiting")
+    why = f"{rec}\n{c.stderr[-3000:]}"
+    assert rec["reached"], why
+    assert rec["code"] == 128 + W.SIGS[kind] and rec["exit_s"] < EXIT_S, why
+    assert c.lines[-1] == W.LAST_LINE[kind], why
+    assert not (rec["fatal"] or rec["traceback"] or rec["keyboard_interrupt"]), why
+    assert rec["left"] == [], why
+    if moment.startswith("server"):
+        assert rec["alive_at_exit"] == [], why

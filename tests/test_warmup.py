@@ -7,6 +7,7 @@ and leaves no process behind."""
 from __future__ import annotations
 
 import importlib
+import json
 import os
 import subprocess
 import sys
@@ -148,19 +149,60 @@ def test_wait_does_not_wait_for_other_types_nor_a_dead_worker():
 
 
 def test_enabled_only_where_asked(monkeypatch):
-    """Off by default and with 0; with 1 only in the program's own process (a compile notice armed); with
-    "always" anywhere."""
+    """Off with 0 (and its spellings); "always" anywhere; otherwise only in the program's own process (a
+    compile notice armed), so not under pytest, which has none."""
     from tankmj import compilenote
 
-    monkeypatch.setenv(warmup.ENV, "0")
-    assert not warmup.enabled()
+    for off in ("0", "off", "No", " false "):
+        monkeypatch.setenv(warmup.ENV, off)
+        assert not warmup.enabled()
     monkeypatch.setenv(warmup.ENV, "always")
     assert warmup.enabled()
-    monkeypatch.setenv(warmup.ENV, "1")
-    if compilenote.armed() is None:  # under pytest, without the program's notice: no worker
+    assert compilenote.armed() is None  # (under pytest: no notice, so no worker by default)
+    for default in ("1", ""):
+        monkeypatch.setenv(warmup.ENV, default)
         assert not warmup.enabled()
     monkeypatch.delenv(warmup.ENV)
     assert not warmup.enabled()
+
+
+def test_on_by_default_in_the_program_off_with_0(tmp_path):
+    """In a process set up as the ``tankmj`` program is (the compile notice armed before numba's import,
+    :func:`tankmj.cli.entry`): on without the variable and with 1, off with 0; in a pool's worker (a
+    multiprocessing child) off whatever it says but "always"."""
+    code = textwrap.dedent("""
+        import json, os
+        import multiprocessing as mp
+        from tankmj import compilenote, warmup
+
+        def child(q):
+            os.environ.pop(warmup.ENV, None)
+            q.put(warmup.enabled())
+
+        if __name__ == "__main__":
+            compilenote.install_on_numba_import()
+            got = {}
+            for v in (None, "1", "0"):
+                if v is None:
+                    os.environ.pop(warmup.ENV, None)
+                else:
+                    os.environ[warmup.ENV] = v
+                got[str(v)] = warmup.enabled()
+            ctx = mp.get_context("spawn")
+            q = ctx.Queue()
+            p = ctx.Process(target=child, args=(q,))
+            p.start()
+            got["worker"] = q.get(timeout=120)
+            p.join(30)
+            print(json.dumps(got))
+    """)
+    script = tmp_path / "probe_enabled.py"  # (a file: a spawned child imports the main module again)
+    script.write_text(code)
+    env = {k: v for k, v in os.environ.items() if k != warmup.ENV}
+    p = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout)
+    assert got == {"None": (os.cpu_count() or 1) >= 2, "1": (os.cpu_count() or 1) >= 2, "0": False, "worker": False}
 
 
 def test_a_program_that_ends_before_the_run_leaves_no_worker(tmp_path):
