@@ -20,8 +20,11 @@ that sends the signal to its own process group at the moment asked:
 
 ``--solid``: the run with solid cargo and no log (``--set cargo=solid``, no ``--out``), whose program compiles
 almost nothing itself; the default is the main job with its log, whose program compiles the tank, liquid
-and log kernels beside the worker (a signal then may land inside numba's compile in this process, see
-"Found" in the report of a run).
+and log kernels beside the worker: a signal there may land inside numba's compile in this process, where
+a KeyboardInterrupt raised in a ctypes callback or a ``__del__`` / weakref callback of numba or llvmlite is
+printed as "Exception ignored in ..." and dropped (the command then runs on, or fails later with another
+error): a fault of the program's own compile, with the worker off as well (3 of 8 Ctrl-Cs at 4-11 s into a
+cold run with ``TANKMJ_WARMUP=0``), not of the worker, which ignores signals.
 
 A case is clean when the command exits with 128 + the signal within 10 s, its last stderr line is
 tankmj's one line (``tankmj: interrupted`` / ``tankmj: terminated (SIGTERM)``), stderr holds no traceback, no
