@@ -845,10 +845,13 @@ def entry():
     main returns, so a SIGTERM or Ctrl-C during the interpreter's shutdown (multiprocessing's clean-up can
     take a moment) is ignored rather than turning a finished command into a signal death; after an
     interrupt (130, 143) the program exits at once (``os._exit``, below). A numba
-    compilation of more than ~2 s says so on stderr (:mod:`tankmj.compilenote`)."""
+    compilation of more than ~2 s says so on stderr (:mod:`tankmj.compilenote`); an interrupt Python could
+    only print and drop (inside a callback while numba compiles) is sent again
+    (:func:`tankmj.interrupts.keep_swallowed`)."""
     from .compilenote import install_on_numba_import
 
     install_on_numba_import()
+    interrupts.keep_swallowed()  # an interrupt raised inside a callback (numba compiling) is not dropped
     code = main()
     import signal
 

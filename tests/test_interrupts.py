@@ -488,6 +488,38 @@ def test_deferred_signals_act_when_the_block_ends():
         pass
 
 
+_SWALLOWED = textwrap.dedent("""
+    import ctypes, signal, sys, time
+    from tankmj import interrupts
+    if sys.argv[1] == "on":
+        interrupts.keep_swallowed()
+    signal.signal(signal.SIGTERM, interrupts.raise_terminated)
+    def callback():  # a Python callback called from C (as llvmlite's while numba compiles), the signal in it
+        signal.raise_signal(signal.SIGINT if sys.argv[2] == "int" else signal.SIGTERM)
+        time.sleep(0.01)  # the handler raises in here: Python can only print it and drop it
+    ctypes.CFUNCTYPE(None)(callback)()
+    try:
+        time.sleep(2.0)
+        print("ran on")
+    except KeyboardInterrupt as e:
+        print("stopped", interrupts.exit_code(e))
+""")
+
+
+@pytest.mark.parametrize("kind", ["int", "term"])
+def test_an_interrupt_raised_inside_a_callback_is_sent_again(kind):
+    """A Ctrl-C (or SIGTERM) whose KeyboardInterrupt is raised inside a callback from C is printed as
+    "Exception ignored" and dropped by Python (a cold compile's llvmlite callbacks: the command ran on);
+    with :func:`tankmj.interrupts.keep_swallowed` (the program installs it) it is sent again and stops
+    the process with its own signal's code, nothing printed."""
+    run = lambda mode: subprocess.run([sys.executable, "-c", _SWALLOWED, mode, kind], capture_output=True,  # noqa: E731
+                                      text=True, timeout=60, env=_env())
+    off, on = run("off"), run("on")
+    assert off.stdout.strip() == "ran on" and "Exception ignored" in off.stderr  # what Python does alone
+    assert on.stdout.strip() == f"stopped {130 if kind == 'int' else 143}", on.stdout + on.stderr
+    assert "Exception ignored" not in on.stderr and "Traceback" not in on.stderr
+
+
 def test_a_second_ctrl_c_while_the_log_is_finalised_keeps_the_log(tmp_path):
     """Ctrl-C, then Ctrl-C again a moment later (while the first one's finalisation writes the log): the
     log is finalised all the same (status interrupted), no temporary left, exit 130."""
