@@ -9,6 +9,7 @@ unless the user set ``NUMBA_CACHE_DIR``.
 
 import os
 import shutil
+import signal
 import tempfile
 from pathlib import Path
 
@@ -17,6 +18,11 @@ import pytest
 
 @pytest.hookimpl(trylast=True)
 def pytest_configure(config):
+    # Ctrl-C as a terminal has it: a shell without job control starts a background command (`pytest &` in a
+    # script) with SIGINT ignored, and every command a test starts would inherit that and ignore the
+    # interrupts the tests send it
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     root = Path(tempfile.mkdtemp(prefix="tankmj-test-cache-"))
     config._tankmj_cache_dir = root
     os.environ["TANKMJ_CACHE_DIR"] = str(root)
