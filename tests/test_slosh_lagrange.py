@@ -235,21 +235,11 @@ def parked_ringing_fit():
     """tankmj's parked T3 half full (slosh, undamped liquid, reaction on, tyres without relaxation, brakes on,
     :data:`RINGING_STEP_S`), released from a modal slope of 0.05: the trailer's roll over 60 s (sampled every 0.5
     ms) and its two modes fitted (:func:`_fit_modes`, started from the spectral peaks)."""
-    from stepping import step
-    from tankmj.sim.build import build
+    from stepping import PARKED_SLOSH, released_parked, step
     from tankmj.sim.scenario import load_scenario
-    from tankmj.vehicle import liquid_step as L
 
-    scn = load_scenario(LANE, ['liquid_model="slosh"', "slosh_damping_ratio=0.0", "speed_kmh=0", "hold_speed=false",
-                               f"timestep_s={RINGING_STEP_S}"])
-    veh = build(scn).vehicle
-    veh.index = veh.index._replace(relax=0)
-    veh.reset(0.0)
-    veh.brake_pressure[:] = 5e4
+    veh = released_parked(load_scenario(LANE, [*PARKED_SLOSH, f"timestep_s={RINGING_STEP_S}"]), 3.0)
     dt = veh.model.opt.timestep
-    step(veh, round(3.0 / dt))
-    veh.state.slosh[0] = 0.0
-    veh.state.slosh[0, 1, L.SL_S] = 0.05
     tr = veh.model.body("trailer").id
     every = round(5e-4 / dt)
     n = round(60.0 / (every * dt))

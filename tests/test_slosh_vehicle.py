@@ -21,7 +21,7 @@ import pytest
 from numba import njit
 
 from tankmj.errors import TankmjError
-from stepping import step
+from stepping import PARKED_SLOSH, held_tank_ringing, step
 from tankmj.liquid.models import LiquidModel
 from tankmj.sim.build import build
 from tankmj.sim.runner import run_one
@@ -129,28 +129,8 @@ def test_lane_change_liquid_moves_and_keeps_the_ltr_peak():
 
 
 def test_free_oscillation_of_a_held_tank_rings_at_the_lateral_frequency():
-    scn = load_scenario(LANE, ['liquid_model="slosh"', "slosh_damping_ratio=0.0", "speed_kmh=0", "hold_speed=false"])
-    veh = build(scn).vehicle
-    veh.set_slosh(veh.slosh, 0.0, reaction=False)
-    for f in ("k1", "aux_roll", "fw_k"):
-        getattr(veh.params, f)[:] *= 100.0
-    veh.index = veh.index._replace(relax=0)  # a parked tyre: slips from the instantaneous velocities (relaxation freezes at v = 0)
-    veh.reset(0.0)
-    veh.brake_pressure[:] = 5e4
-    dt = veh.model.opt.timestep
-    step(veh, round(2.0 / dt))
-    veh.state.slosh[0] = 0.0
-    veh.state.slosh[0, 1, L.SL_S] = 0.05  # released from a tilted surface
-    n = round(30.0 / dt)
-    e = np.empty(n)
-    for i in range(n):
-        step(veh)
-        e[i] = veh.state.slosh[0, 1, L.SL_S] - veh.state.slosh[0, 1, L.SL_KS]
-    X = np.abs(np.fft.rfft((e - e.mean()) * np.hanning(n), 16 * n))
-    f = np.fft.rfftfreq(16 * n, dt)
-    band = (f > 0.05) & (f < 3.0)
-    peak = f[band][np.argmax(X[band])]
-    assert peak == pytest.approx(veh.slosh.frequency_hz[1], rel=0.03)
+    peak, mode_hz, _ = held_tank_ringing(load_scenario(LANE, list(PARKED_SLOSH)), reaction=False)
+    assert peak == pytest.approx(mode_hz, rel=0.03)
 
 
 def test_batch_gives_the_single_runs_dynamic_liquid():

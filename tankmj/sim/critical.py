@@ -79,7 +79,8 @@ class Search:
         f = fails(res)
         run = {"speed_kmh": v, "failed": f, "status": res["status"], "cones_hit": m.get("cones_hit"),
                "lift_off_wheel": m.get("lift_off_wheel"), "lift_off_cause": m.get("lift_off_cause"),
-               "ay_peak_g": m.get("ay_trailer_peak_g"), "simulated_s": res.get("simulated_s", 0.0)}
+               "ay_peak_g": m.get("ay_trailer_peak_g"), "simulated_s": res.get("simulated_s", 0.0),
+               "wall_s": res.get("wall_s", 0.0)}
         self.runs.append(run)
         if self._phase == "lo":
             if f:

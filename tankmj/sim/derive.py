@@ -14,7 +14,6 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import metrics
-from ..liquid.models import LiquidModel
 from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
 from .kernel.control import signals as G_
@@ -150,6 +149,8 @@ def derive(R: Records, s: int, k0: int, k1: int, built, lay, every: int) -> Colu
 DRIVER_FIELDS = ("station_m", "lateral_m", "path_error_m", "preview_m", "target_speed_kmh")
 #: an ABS run's own /vehicle field: how many modulators regulate (not passing the demand)
 ABS_FIELDS = ("abs_regulating",)
+#: a run with roll stability control: its own /vehicle fields (:func:`rsc_columns`)
+RSC_FIELDS = ("rsc_pressure_kPa", "rsc_ay_g")
 
 
 def driver_columns(ctl) -> dict:
@@ -169,15 +170,9 @@ def logged_vehicle_fields(scn) -> tuple:
             + (RSC_FIELDS if scn.rsc is not None else ()))
 
 
-#: a run with roll stability control: its own /vehicle fields (:func:`rsc_columns`)
-RSC_FIELDS = ("rsc_pressure_kPa", "rsc_ay_g")
-
-
 def rsc_columns(ctl) -> dict:
     """The RSC's columns from its records' signals: its brake pressure (chamber pressure above push-out,
     kPa; 0 while it does not brake) and its filtered lateral acceleration of the trailer (g)."""
-    from .kernel.control import signals as G_
-
     return {"rsc_pressure_kPa": ctl[:, G_.SIG_RSC] / 1e3, "rsc_ay_g": ctl[:, G_.SIG_RSC_AY].copy()}
 
 

@@ -174,7 +174,6 @@ def _search_rounds(jobs, on_result, workers, ctl: Control):
     from .job import at_speed, default_timeout_s, search_row
 
     live = [(j, Search(**j["critical"])) for j in jobs]
-    wall = {j["run_id"]: 0.0 for j in jobs}
     while live and ctl.may_start():
         speeds = [s.next_speed() for _, s in live]
         try:
@@ -191,13 +190,13 @@ def _search_rounds(jobs, on_result, workers, ctl: Control):
             return
         still = []
         for (j, s), v, r in zip(live, speeds, res):
-            wall[j["run_id"]] += r["wall_s"]
             if r["status"] == "timeout":
-                on_result(blank_row(j["run_id"], "timeout", f"the run at {v:g} km/h: {r['message']}", wall[j["run_id"]]))
+                wall = sum(x["wall_s"] for x in s.runs) + r["wall_s"]
+                on_result(blank_row(j["run_id"], "timeout", f"the run at {v:g} km/h: {r['message']}", wall))
                 continue
             s.record(v, r)
             if s.next_speed() is None:
-                on_result(search_row(s, blank_row(j["run_id"], "error", "", wall[j["run_id"]])))
+                on_result(search_row(s, blank_row(j["run_id"], "error", "")))
             else:
                 still.append((j, s))
         live = still

@@ -83,7 +83,7 @@ def search_row(search, row: dict) -> dict:
     """``row`` completed with a finished critical-speed search's result (its metrics; without a bracket
     the message says why)."""
     row.update(status="completed", message=search.note or "", metrics=search.metrics(),
-               simulated_s=sum(r["simulated_s"] for r in search.runs))
+               simulated_s=sum(r["simulated_s"] for r in search.runs), wall_s=sum(r["wall_s"] for r in search.runs))
     return row
 
 
