@@ -19,15 +19,18 @@ def _source_key() -> str:
     return h.hexdigest()[:16]
 
 
+# a kernel that cannot be saved in that cache (a full disk) is a warning, not the end of the command; tankmj's
+# kernels are cached by their place in the package, not by its absolute path (tankmj._numba_cache)
+from . import _numba_cache  # noqa: E402
+
 if not _os.environ.get("NUMBA_CACHE_DIR"):
     from .paths import cache_dir as _cache_dir
 
     _os.environ["NUMBA_CACHE_DIR"] = str(_cache_dir("numba") / _source_key())
+    # the kernels a regular install compiled while it was built (tankmj.precompile), copied in once
+    _numba_cache.seed(_os.environ["NUMBA_CACHE_DIR"])
 
-# a kernel that cannot be saved in that cache (a full disk) is a warning, not the end of the command
-from ._numba_cache import install as _guard_numba_cache  # noqa: E402
-
-_guard_numba_cache()
+_numba_cache.install()
 
 
 def _version() -> str:

@@ -9,12 +9,21 @@ process) and lets the compiled kernel run: the only cost is that the next proces
 It wraps ``numba.core.caching.Cache.save_overload`` (numba's per-function cache; the method every cached
 compile goes through) as soon as that module is imported, without importing numba itself (commands that
 never compile should not pay for numba's import): :mod:`tankmj` calls :func:`install` at its import.
+
+The same hook puts a ``PackageLocator`` first in numba's list of cache locators: tankmj's kernels are
+cached under ``NUMBA_CACHE_DIR/tankmj/<the module's folder inside the package>`` (numba's own locator names
+the folder by a hash of the absolute path), so the files do not depend on where the package is installed.
+That is what lets an install ship kernels compiled while its wheel was built (:mod:`tankmj.precompile`), and
+lets an editable and a regular install of the same sources share them. numba's own checks stay: each
+function's entry is valid for its source file's content (a hash), numba's version, the Python version and
+the machine's CPU (its target triple, name and features), and is recompiled otherwise.
 """
 
 from __future__ import annotations
 
 import importlib.abc
 import importlib.machinery
+import os
 import sys
 
 TARGET = "numba.core.caching"
@@ -53,7 +62,45 @@ class _Hook(importlib.abc.MetaPathFinder):
         return spec
 
 
+#: the package's folder (the locator caches the functions of the files under it)
+PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+#: the kernels an install compiled while its wheel was built (:mod:`tankmj.precompile`; absent in a checkout)
+PREBUILT_DIR = os.path.join(PACKAGE_DIR, "_kernels")
+#: the file :func:`seed` leaves in a cache folder it has filled
+SEEDED = ".seeded-from-install"
+
+
+def seed(cache_dir: str) -> int:
+    """Copies the install's compiled kernels (:data:`PREBUILT_DIR`) into numba's cache folder ``cache_dir``
+    once (a marker file says it was done): each file that is not there yet, each written to a temporary name
+    and renamed, so that processes seeding at once do not see half files. Nothing when the install has no
+    such kernels; an OSError (a full disk, a folder not writable) only leaves them to be compiled. Returns
+    the number of files copied."""
+    if not os.path.isdir(PREBUILT_DIR) or os.path.exists(os.path.join(cache_dir, SEEDED)):
+        return 0
+    n = 0
+    try:
+        for root, _, files in os.walk(PREBUILT_DIR):
+            dest = os.path.join(cache_dir, os.path.relpath(root, PREBUILT_DIR))
+            os.makedirs(dest, exist_ok=True)
+            for f in files:
+                target = os.path.join(dest, f)
+                if os.path.exists(target):
+                    continue
+                tmp = f"{target}.{os.getpid()}.tmp"
+                with open(os.path.join(root, f), "rb") as src, open(tmp, "wb") as out:
+                    out.write(src.read())
+                os.replace(tmp, target)
+                n += 1
+        with open(os.path.join(cache_dir, SEEDED), "w") as f:
+            f.write(f"{n} files from {PREBUILT_DIR}\n")
+    except OSError:
+        pass
+    return n
+
+
 def _guard(caching) -> None:
+    _add_locator(caching)
     cache = getattr(caching, "Cache", None)
     save = getattr(cache, "save_overload", None)
     if save is None or getattr(save, "_tankmj_guarded", False):
@@ -68,6 +115,32 @@ def _guard(caching) -> None:
     save_overload._tankmj_guarded = True
     save_overload.__doc__ = save.__doc__
     cache.save_overload = save_overload
+
+
+def _add_locator(caching) -> None:
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)  # numba >= 0.61: CacheImpl
+    base = getattr(caching, "UserProvidedCacheLocator", None)
+    classes = getattr(impl, "_locator_classes", None)
+    if base is None or not isinstance(classes, list) or any(getattr(c, "_tankmj", False) for c in classes):
+        return
+
+    class PackageLocator(base):
+        """numba's locator for ``NUMBA_CACHE_DIR`` with the folder named by the source file's place inside
+        the tankmj package (``tankmj/sim/kernel``), not by its absolute path; numba's content stamp."""
+
+        _tankmj = True
+
+        def __init__(self, py_func, py_file):
+            super().__init__(py_func, py_file)
+            rel = os.path.relpath(os.path.dirname(os.path.abspath(py_file)), PACKAGE_DIR)
+            self._cache_path = os.path.join(caching.config.CACHE_DIR, "tankmj", *rel.split(os.sep))
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            inside = os.path.abspath(py_file).startswith(PACKAGE_DIR + os.sep)
+            return super().from_function(py_func, py_file) if inside else None
+
+    classes.insert(0, PackageLocator)
 
 
 def _warn(cache, e: OSError) -> None:

@@ -315,6 +315,72 @@ def test_numba_cache_lands_in_the_user_cache_not_the_package(tmp_path):
     assert p.stdout.strip() == str(tmp_path / "mine")
 
 
+_KERNEL_STATS = ("import json, os, numpy as np; import tankmj.vehicle.liquid_step as K; q = np.zeros(4); "
+                 "K.mat2quat(np.eye(3), q); s = K.mat2quat.stats; print(json.dumps([K.__file__, "
+                 "os.environ['NUMBA_CACHE_DIR'], sum(s.cache_hits.values()), sum(s.cache_misses.values())]))")
+
+
+def _copy_package(to: Path) -> Path:
+    import shutil
+
+    shutil.copytree(PKG, to / "tankmj", ignore=shutil.ignore_patterns("__pycache__", "_kernels"))
+    return to
+
+
+def _kernel_stats(pythonpath: Path, **env):
+    p = subprocess.run([sys.executable, "-c", _KERNEL_STATS], capture_output=True, text=True, timeout=300,
+                       env=dict(_env(**env), PYTHONPATH=str(pythonpath)), cwd=pythonpath)  # not the checkout's
+    assert p.returncode == 0, p.stderr
+    file, folder, hits, misses = json.loads(p.stdout)  # numba's counts of loads from its cache and compiles
+    return Path(file), Path(folder), hits, misses
+
+
+def test_kernels_are_cached_by_their_place_in_the_package_not_its_path(tmp_path):
+    # two installs of the same sources at two paths share numba's cache: what one compiled the other loads
+    a, b = _copy_package(tmp_path / "a"), _copy_package(tmp_path / "b")
+    nb = tmp_path / "nb"
+    file, folder, hits, misses = _kernel_stats(a, NUMBA_CACHE_DIR=nb)
+    assert file.is_relative_to(a) and misses == 1 and hits == 0  # compiled
+    assert list((nb / "tankmj" / "vehicle").glob("liquid_step.mat2quat-*.nbi")), sorted(nb.rglob("*"))
+    file, folder, hits, misses = _kernel_stats(b, NUMBA_CACHE_DIR=nb)
+    assert file.is_relative_to(b) and hits == 1 and misses == 0  # loaded, not compiled
+    # an edit of the file is a miss (numba's own check of the source's content stays)
+    f = b / "tankmj" / "vehicle" / "liquid_step.py"
+    f.write_text(f.read_text() + "\n# edited\n")
+    _, _, hits, misses = _kernel_stats(b, NUMBA_CACHE_DIR=nb)
+    assert hits == 0 and misses == 1
+    # a function outside the package is cached where numba puts it (its own locator)
+    mod = tmp_path / "mine.py"
+    mod.write_text("from numba import njit\n@njit(cache=True)\ndef f(x):\n    return x + 1\n")
+    p = subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import tankmj, mine; "
+                        "print(mine.f(1))", str(tmp_path)], capture_output=True, text=True, timeout=120,
+                       env=_env(NUMBA_CACHE_DIR=nb), cwd=tmp_path)
+    assert p.returncode == 0 and p.stdout.strip() == "2", p.stderr
+    assert not list((nb / "tankmj").rglob("mine*")) and list(nb.rglob("mine.f-*.nbi"))
+
+
+def test_an_install_seeds_the_users_cache_with_the_kernels_its_build_compiled(tmp_path):
+    # an install's wheel ships numba's cache as tankmj/_kernels (setup.py): its first import copies them into
+    # the user's folder, once, and the kernel loads instead of compiling
+    built, inst = _copy_package(tmp_path / "built"), _copy_package(tmp_path / "site")
+    _kernel_stats(built, NUMBA_CACHE_DIR=tmp_path / "wheel_kernels")  # what the build's precompile does
+    import shutil
+
+    shutil.copytree(tmp_path / "wheel_kernels", inst / "tankmj" / "_kernels")
+    file, folder, hits, misses = _kernel_stats(inst, TANKMJ_CACHE_DIR=tmp_path / "user", NUMBA_CACHE_DIR=None)
+    assert folder.parent == tmp_path / "user" / "numba" and hits == 1 and misses == 0, (hits, misses)
+    marker = folder / tankmj._numba_cache.SEEDED
+    assert marker.is_file()
+    # once: a kernel removed from the user's folder is not copied again (it compiles and is saved there)
+    for f in (folder / "tankmj" / "vehicle").glob("liquid_step.mat2quat-*"):
+        f.unlink()
+    _, _, hits, misses = _kernel_stats(inst, TANKMJ_CACHE_DIR=tmp_path / "user", NUMBA_CACHE_DIR=None)
+    assert hits == 0 and misses == 1
+    # a folder the user chose is theirs: nothing is copied into it
+    _, _, hits, misses = _kernel_stats(inst, TANKMJ_CACHE_DIR=tmp_path / "user", NUMBA_CACHE_DIR=tmp_path / "mine")
+    assert misses == 1 and not (tmp_path / "mine" / tankmj._numba_cache.SEEDED).exists()
+
+
 def test_sweep_prebuilds_its_distinct_tables_before_the_runs(tmp_path, monkeypatch):
     from tankmj.sweep import run_sweep
 
