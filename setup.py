@@ -17,6 +17,7 @@ from pathlib import Path
 
 from setuptools import setup
 from setuptools.command.build_py import build_py
+from tankmj_backend import precompile_wanted  # the build backend's module (pyproject.toml: backend-path)
 
 ROOT = Path(__file__).resolve().parent
 
@@ -24,7 +25,7 @@ ROOT = Path(__file__).resolve().parent
 class BuildPyAndKernels(build_py):
     def run(self):
         super().run()
-        if getattr(self, "editable_mode", False) or os.environ.get("TANKMJ_PRECOMPILE", "1") in ("0", "off", "no"):
+        if getattr(self, "editable_mode", False) or not precompile_wanted():
             return
         lib = Path(self.build_lib).resolve()
         into = lib / "tankmj" / "_kernels"

@@ -650,12 +650,17 @@ def _stderr(msg):
 
 
 def _cache_parser(sub):
-    c = sub.add_parser("cache", help="the liquid-table cache: where it is, what it holds; clear it")
+    c = sub.add_parser("cache", help="the liquid-table cache: where it is, what it holds; clear it; compile the "
+                                     "kernels ahead of use")
     csub = c.add_subparsers(dest="action", parser_class=_Parser)
     ci = csub.add_parser("info", help="cache folder, number of entries, total size")
     ci.add_argument("--verbose", "-v", action="store_true", help="one line per entry")
     ci.add_argument("--json", action="store_true", help="print one JSON object")
     csub.add_parser("clear", help="remove every liquid-table entry")
+    cb = csub.add_parser("build", help="compile the kernels of tankmj's first uses now (a regular install did it "
+                                       "while it was built; an editable one compiles at first use)")
+    cb.add_argument("--scenarios", type=Path, default=None,
+                    help="the repository's scenarios/ folder (default: ./scenarios)")
 
 
 def _size(n: int) -> str:
@@ -671,7 +676,9 @@ def cmd_cache(a):
 
     folder = cache.tables_dir()
     if a.action is None:
-        raise TankmjError("cache", "needs one of: info, clear")
+        raise TankmjError("cache", "needs one of: info, clear, build")
+    if a.action == "build":
+        return _cache_build(a.scenarios)
     for d in (paths.cache_root(), folder):
         if d.exists() and not d.is_dir():
             raise TankmjError("cache", f"{d} is not a folder (set TANKMJ_CACHE_DIR to another place)")
@@ -709,6 +716,22 @@ def cmd_cache(a):
                 print(f"  {e['key'][:12]}  {e['tank']:<12} fill {e['fill']:.3f}  {e['density_kg_m3']:g} kg/m^3  "
                       f"{e['nodes']:>6} nodes  {_size(e['bytes']):>9}  built in {e['build_s']:.1f} s  {e['created']}")
     return 0
+
+
+def _cache_build(scenarios):
+    from . import paths, precompile
+
+    folder = scenarios if scenarios is not None else Path("scenarios")
+    if not (folder / "thesis" / "case4_T3.toml").is_file():
+        raise TankmjError("cache build: --scenarios", f"{folder} is not the repository's scenarios/ folder (it has no "
+                          "thesis/case4_T3.toml)")
+    _stderr(f"compiling the kernels of {len(precompile.USES)} first uses into {paths.numba_cache_dir()} "
+            "(1-3 minutes on 2 cores)")
+    res = precompile.build(folder.resolve(), say=_stderr)
+    bad = [o for o in res if not o.ok]
+    print(f"compiled the kernels of {len(res) - len(bad)} of {len(res)} first uses in {sum(o.wall_s for o in res):.0f} s "
+          f"of runs")
+    return 1 if bad else 0
 
 
 def cmd_log(a):

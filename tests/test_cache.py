@@ -399,3 +399,45 @@ def test_sweep_prebuilds_its_distinct_tables_before_the_runs(tmp_path, monkeypat
     # 4 runs (fill 0.4, 0.6 x liquid, solid): the specs name the tank, density and fill of each
     assert seen["workers"] == 2 and len(seen["specs"]) == 4
     assert {(t, f) for t, _, f in seen["specs"]} == {("T3", 0.4), ("T3", 0.6)}
+
+
+# --- kernels compiled ahead of use (tankmj.precompile, setup.py, tankmj cache build) ---------------------
+
+
+def test_the_precompiled_first_uses_are_real_commands_on_the_repositorys_scenarios(tmp_path):
+    # each first use the install compiles is a command the program accepts, on a scenario the repository has
+    from tankmj import cli, precompile
+
+    parser = cli._build_parser()
+    names = set()
+    for use in precompile.USES:
+        argv = [a.format(scenarios=ROOT / "scenarios", out=tmp_path) for a in use.argv]
+        for a in argv:
+            if a.endswith(".toml"):
+                assert Path(a).is_file(), (use.name, a)
+        ns = parser.parse_args(argv)
+        names.add(ns.cmd)
+    # the main job first (alone: its warm-up worker uses the second core), and every kind of first use
+    assert precompile.USES[0].argv[:2] == ("run", "{scenarios}/thesis/case4_T3.toml")
+    assert {"run", "tank", "slosh", "sweep"} <= names
+
+
+def test_cache_build_needs_the_repositorys_scenarios(tmp_path):
+    rc, out, err = _cli("cache", "build", "--scenarios", str(tmp_path), TANKMJ_CACHE_DIR=tmp_path)
+    assert rc == 2 and err.count("\n") == 1 and "cache build: --scenarios" in err and "thesis/case4_T3.toml" in err, err
+
+
+def test_the_build_backend_asks_for_the_dependencies_only_when_it_compiles(monkeypatch):
+    import importlib.util
+    import tomllib
+
+    spec = importlib.util.spec_from_file_location("tankmj_backend", ROOT / "_build" / "tankmj_backend.py")
+    backend = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(backend)
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    # setuptools' own answer (it runs setup.py) stands for itself here
+    monkeypatch.setattr(backend._setuptools, "get_requires_for_build_wheel", lambda config_settings=None: ["wheel"])
+    monkeypatch.setenv(backend.ENV, "1")
+    assert set(deps) <= set(backend.get_requires_for_build_wheel())
+    monkeypatch.setenv(backend.ENV, "0")
+    assert backend.get_requires_for_build_wheel() == ["wheel"]

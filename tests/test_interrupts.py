@@ -180,17 +180,20 @@ def test_workers_compiling_say_so_once_for_the_pool(tmp_path, mode):
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory, pytestconfig):
     """A venv with a non-editable ``pip install --no-deps`` of this checkout (a copy of its package: the
-    build writes nothing into the repository), reusing the dev venv's packages through a ``.pth`` file. The
-    venv stays at one place between sessions (pytest's cache folder, reinstalled each session): numba keys
-    its cache by the source file's path, so the kernels compile for it once, not in every session."""
+    build writes nothing into the repository), reusing the dev venv's packages through a ``.pth`` file, built
+    without compiling the kernels into the wheel (``TANKMJ_PRECOMPILE=0``: its build environment would need
+    tankmj's dependencies from the index; the session's numba cache has them, shared by every install of the
+    same sources). The venv stays at one place between sessions (pytest's cache folder, reinstalled each
+    session)."""
     import site
     import sysconfig
 
     src = tmp_path_factory.mktemp("install") / "src"
     src.mkdir()
-    for f in ("pyproject.toml", "README.md"):
+    for f in ("pyproject.toml", "README.md", "setup.py"):
         shutil.copy2(ROOT / f, src / f)
-    shutil.copytree(ROOT / "tankmj", src / "tankmj", ignore=shutil.ignore_patterns("__pycache__"))
+    for d in ("tankmj", "_build"):
+        shutil.copytree(ROOT / d, src / d, ignore=shutil.ignore_patterns("__pycache__"))
     venv = pytestconfig.cache.mkdir("tankmj-install-venv") / "venv"
     if not (venv / "bin" / "python").exists():
         subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
@@ -218,7 +221,7 @@ def installed(tmp_path_factory, pytestconfig):
             sys.meta_path.insert(0, _Witness())
     """))
     res = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "--force-reinstall", "-q", str(src)],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, env=dict(os.environ, TANKMJ_PRECOMPILE="0"))
     assert res.returncode == 0, res.stdout + res.stderr
     tankmj = venv / "bin" / "tankmj"
     assert tankmj.is_file()
