@@ -4,29 +4,16 @@ import os as _os
 
 # numba's cache=True writes next to the module (in an installed package: site-packages, where a stale
 # cache survives reinstalls and can shadow an editable install; DESIGN.md). Point it at the user's cache
-# before numba is first imported, unless the user chose a folder. (numba reads it once, at its import.)
-# The folder is named by a hash of the package's sources: numba checks a cached function against its own
-# file only, so a compiled loop that inlines functions of another module (the native step calls the force
-# kernel) would otherwise outlive an edit or an upgrade of that module.
-def _source_key() -> str:
-    import hashlib
-    from pathlib import Path
-
-    h = hashlib.sha256()
-    for f in sorted(Path(__file__).parent.rglob("*.py")):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
-
-
-# a kernel that cannot be saved in that cache (a full disk) is a warning, not the end of the command; tankmj's
-# kernels are cached by their place in the package, not by its absolute path (tankmj._numba_cache)
-from . import _numba_cache  # noqa: E402
+# before numba is first imported, unless the user chose a folder (numba reads it once, at its import): a
+# folder named by a hash of the package's sources (tankmj.paths.default_numba_cache_dir). A kernel that
+# cannot be saved there (a full disk) is a warning, not the end of the command; tankmj's kernels are cached
+# by their place in the package, not by its absolute path (tankmj._numba_cache).
+from . import _numba_cache
 
 if not _os.environ.get("NUMBA_CACHE_DIR"):
-    from .paths import cache_dir as _cache_dir
+    from .paths import default_numba_cache_dir as _default_numba_cache_dir
 
-    _os.environ["NUMBA_CACHE_DIR"] = str(_cache_dir("numba") / _source_key())
+    _os.environ["NUMBA_CACHE_DIR"] = str(_default_numba_cache_dir())
     # the kernels a regular install compiled while it was built (tankmj.precompile), copied in once
     _numba_cache.seed(_os.environ["NUMBA_CACHE_DIR"])
 

@@ -70,18 +70,20 @@ PREBUILT_DIR = os.path.join(PACKAGE_DIR, "_kernels")
 SEEDED = ".seeded-from-install"
 
 
-def seed(cache_dir: str) -> int:
-    """Copies the install's compiled kernels (:data:`PREBUILT_DIR`) into numba's cache folder ``cache_dir``
-    once (a marker file says it was done): each file that is not there yet, each written to a temporary name
-    and renamed, so that processes seeding at once do not see half files. Nothing when the install has no
-    such kernels; an OSError (a full disk, a folder not writable) only leaves them to be compiled. Returns
-    the number of files copied."""
-    if not os.path.isdir(PREBUILT_DIR) or os.path.exists(os.path.join(cache_dir, SEEDED)):
+def seed(cache_dir: str, source: str = PREBUILT_DIR) -> int:
+    """Copies compiled kernels from ``source`` (by default the install's, :data:`PREBUILT_DIR`) into numba's
+    cache folder ``cache_dir`` once (a marker file says it was done): each file that is not there yet, each
+    written to a temporary name and renamed, so that processes seeding at once do not see half files. Nothing
+    when ``source`` is not a folder; an OSError (a full disk, a folder not writable) only leaves the kernels
+    to be compiled. Returns the number of files copied."""
+    if not os.path.isdir(source) or os.path.exists(os.path.join(cache_dir, SEEDED)):
         return 0
     n = 0
     try:
-        for root, _, files in os.walk(PREBUILT_DIR):
-            dest = os.path.join(cache_dir, os.path.relpath(root, PREBUILT_DIR))
+        for root, _, files in os.walk(source):
+            if os.path.exists(os.path.join(root, SEEDED)):
+                files = [f for f in files if f != SEEDED]
+            dest = os.path.join(cache_dir, os.path.relpath(root, source))
             os.makedirs(dest, exist_ok=True)
             for f in files:
                 target = os.path.join(dest, f)
@@ -93,7 +95,7 @@ def seed(cache_dir: str) -> int:
                 os.replace(tmp, target)
                 n += 1
         with open(os.path.join(cache_dir, SEEDED), "w") as f:
-            f.write(f"{n} files from {PREBUILT_DIR}\n")
+            f.write(f"{n} files from {source}\n")
     except OSError:
         pass
     return n

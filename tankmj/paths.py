@@ -35,6 +35,26 @@ def cache_dir(kind: str) -> Path:
     return cache_root() / kind
 
 
+def source_key() -> str:
+    """A hash of the package's sources (its ``*.py`` files), 16 hex digits: names the folder of numba's compiled
+    kernels for this version of tankmj (:func:`default_numba_cache_dir`)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.rglob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def default_numba_cache_dir() -> Path:
+    """The folder :mod:`tankmj` gives numba unless the user set ``NUMBA_CACHE_DIR``: ``cache_dir("numba") /
+    source_key()``. numba checks a cached function against its own file only, so a compiled loop that inlines
+    functions of another module (the slot loop calls the force kernels) would otherwise outlive an edit or an
+    upgrade of that module."""
+    return cache_dir("numba") / source_key()
+
+
 def numba_cache_dir() -> Path:
     """numba's cache folder: ``NUMBA_CACHE_DIR`` (which :mod:`tankmj` sets to ``cache_dir("numba") / <a hash of
     the package's sources>`` unless the user chose one)."""

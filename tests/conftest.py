@@ -4,7 +4,8 @@ Set at configure time, before any test module imports tankmj (which fixes numba'
 cache folder at its import): the liquid-table cache (``TANKMJ_CACHE_DIR``) is a
 fresh temporary folder per session, removed at the end; numba's compiled kernels
 go to pytest's own cache folder (kept between sessions: a recompile costs ~7 s)
-unless the user set ``NUMBA_CACHE_DIR``.
+unless the user set ``NUMBA_CACHE_DIR``; a fresh one starts from the kernels of
+tankmj's own folder for these sources (an install's, README line 1).
 """
 
 import os
@@ -23,12 +24,20 @@ def pytest_configure(config):
     # interrupts the tests send it
     if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    chosen = os.environ.get("NUMBA_CACHE_DIR")
+    # tankmj's own folder for these sources (importing tankmj names it, numba is not imported yet): the kernels
+    # README line 1's install compiled, or the commands run since
+    from tankmj import _numba_cache
+
+    home = os.environ["NUMBA_CACHE_DIR"]
     root = Path(tempfile.mkdtemp(prefix="tankmj-test-cache-"))
     config._tankmj_cache_dir = root
     os.environ["TANKMJ_CACHE_DIR"] = str(root)
-    if not os.environ.get("NUMBA_CACHE_DIR"):
+    if not chosen:
         cache = getattr(config, "cache", None)
-        os.environ["NUMBA_CACHE_DIR"] = str(cache.mkdir("tankmj-numba") if cache is not None else root / "numba")
+        folder = cache.mkdir("tankmj-numba") if cache is not None else root / "numba"
+        os.environ["NUMBA_CACHE_DIR"] = str(folder)
+        _numba_cache.seed(str(folder), home)  # a fresh folder starts from them (copied in once)
 
 
 def pytest_unconfigure(config):
