@@ -28,8 +28,8 @@ import numpy as np
 from ..errors import TankmjError
 from ..tank import kernels
 from ..tank.tank3d import Tank, gauss_legendre
+from ..units import G
 
-G = 9.80665  # standard gravity (m/s^2), ISO 80000-3
 DEFAULT_DENSITY = 1384.7  # kg/m^3, thesis section 5.3.5 (1.3847 t/m^3)
 
 

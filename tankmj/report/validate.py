@@ -44,6 +44,7 @@ from .thesis_ref import (CAL_FILE, DLF_BAND, DLF_MAP, LTR_BAND, OUTER, SATURATIO
                          THESIS_LTR, calibration, calibration_target, printed, reference, saturated, thesis_ltr)
 from .thesis_ref import ours as _ours
 from .validation_doc import write_doc
+from ..units import G
 
 BRAKE_START_S = 4.0  # section 5.3: braking at t = 4 s
 STEER_KEY = "steer.amplitude_deg"
@@ -172,7 +173,7 @@ def stated(scen_dir=None, workers=None, progress=None, ref=None) -> dict:
     u = 80 / 3.6
     L = 5.88  # the tractor wheelbase of Table 5.1 (front axle to the tandem centre)
     san = {
-        "neutral_steer_ay_g": u**2 * math.radians(0.5) / L / 9.80665,
+        "neutral_steer_ay_g": u**2 * math.radians(0.5) / L / G,
         "ours_ay_tractor_g": d("T3")["ay_tractor_before_brake_g"],
         "speed_before_brake_kmh": d("T3")["speed_before_brake_kmh"],
         "ltr_peak": ltr3,

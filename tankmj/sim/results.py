@@ -36,6 +36,7 @@ import numpy as np
 
 from .. import metrics
 from ..vehicle.layout import WheelLayout
+from ..units import G
 
 __all__ = ["summarize", "run_metrics", "lift_off_index", "lift_off_cause", "LIFTOFF_KEY", "AY_PEAK_KEY"]
 LIFTOFF_KEY = "rollover_threshold_liftoff_g"
@@ -273,7 +274,7 @@ def _manoeuvre_metrics(t, col, fz, kappa, lay: WheelLayout, brake_start_s) -> di
             k_end = stop[0] if len(stop) else len(v) - 1
             out["brake_start_s"] = float(t_b)
             if k_end > 5:
-                out["decel_mean_g"] = float((v[0] - v[k_end]) / (tb[k_end] - tb[0]) / 9.80665)
+                out["decel_mean_g"] = float((v[0] - v[k_end]) / (tb[k_end] - tb[0]) / G)
             if "x_m" in col and "y_m" in col:  # the path from the brakes' first rise to the stop (or the run's end)
                 xb, yb = np.asarray(col["x_m"], float)[braking][:k_end + 1], np.asarray(col["y_m"], float)[braking][:k_end + 1]
                 out["braking_distance_m"] = float(np.sum(np.hypot(np.diff(xb), np.diff(yb))))

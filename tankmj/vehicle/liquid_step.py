@@ -31,6 +31,7 @@ from numba import njit
 
 from ..liquid.lookup import lookup_into as table_lookup
 from ..liquid.models import LiquidDrive, LiquidModel
+from ..units import G
 
 if TYPE_CHECKING:
     from .physics import Params
@@ -46,10 +47,9 @@ LP_N = 12
 #: the least downward body force per mass (m/s^2) the liquid follows: below it (weightless, or the first
 #: step after a reset, whose accelerometer reads round-off, ~1e-16, of either sign) the free surface has
 #: no direction and the liquid keeps its last state. 0.01 g: far below anything a road vehicle sees.
-MIN_BODY_FORCE_Z = 0.01 * 9.80665
+MIN_BODY_FORCE_Z = 0.01 * G
 SLOSH = int(LiquidModel.SLOSH)  # (a global int: a compile-time constant of the kernel)
 RIGID_BODY = int(LiquidDrive.RIGID_BODY)
-G = 9.80665
 #: the fields of Params and State that hold a record per slosh mode (sized by the mode count: physics.with_modes)
 MODE_FIELDS = frozenset(("sl_T", "sl_w2", "sl_c", "sl_phi", "sl_J", "sl_h", "sl_mass", "sl_frac", "sl_w", "slosh"))
 

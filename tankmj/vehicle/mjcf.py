@@ -37,8 +37,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from .params import Params, load_vehicle
+from ..units import G
 
-G = 9.80665
 
 
 def _f(*v):

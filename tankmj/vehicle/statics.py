@@ -23,8 +23,8 @@ import numpy as np
 
 from ..errors import TankmjError
 from .params import Params
+from ..units import G
 
-G = 9.80665
 
 
 class Statics(NamedTuple):

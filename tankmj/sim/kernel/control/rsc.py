@@ -35,8 +35,8 @@ import numpy as np
 from numba import njit
 
 from .signals import SIG_RSC, SIG_RSC_AY
+from ....units import G
 
-G = 9.80665
 P_VENTED = 100.0  # Pa: below this a releasing pressure is vented (0: the speed hold drives again)
 
 
