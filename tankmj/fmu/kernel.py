@@ -24,6 +24,11 @@ from ..liquid.lookup import lookup_into
 from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
 
+# the inputs of liquid_step (one array): the body force per unit mass at the tank origin (3), the tank's angular
+# acceleration (3) and angular velocity (3), tank frame
+I_F, I_AL, I_W = 0, 3, 6
+N_IN = 9
+
 # the out array of liquid_step (the FMU's outputs in their order, tankmj.fmu.slave.OUTPUTS): force (3), moment (3),
 # cg (3), inertia (6), the modes' reaction x, y (2) and its moment (3), the modes' amplitudes x, y (2), their rates
 # (2), the cg offsets they make (2)
@@ -32,28 +37,33 @@ N_OUT = 26
 
 
 @njit(cache=True)
-def liquid_step(dyn, mass, p, st, ix, mj, tP, tQ, tiP, tiQ, tC, p_max, q_max, sgn_p, sgn_q, p_shift, fx, fy, fz,
-                al0, al1, al2, w0, w1, w2, out):
+def liquid_step(dyn, mass, p, st, ix, mj, table, p_shift, inp, out):
     """The liquid after a step (the modes advance over the step ``p.sl_T`` is the transition of) or, with
     ``p.sl_T`` the identity, at new inputs at the same time (the modes re-read about the new kineto-static
-    slopes); ``dyn`` 0: the kineto-static liquid (the modes are not touched). ``f`` the body force per unit
-    mass at the tank origin in the tank frame (m/s^2, fz < 0), ``al`` the tank's angular acceleration
-    (rad/s^2) and ``w`` its angular velocity (rad/s), tank frame, held over the step: each mode is driven by
+    slopes); ``dyn`` 0: the kineto-static liquid (the modes are not touched). ``table`` the liquid table's
+    :class:`~tankmj.liquid.table.TableArrays` and ``p_shift`` its slope shift. ``inp`` (N_IN, the I_*
+    offsets): ``f`` the body force per unit mass at the tank origin in the tank frame (m/s^2, fz < 0),
+    ``al`` the tank's angular acceleration (rad/s^2) and ``w`` its angular velocity (rad/s), tank frame,
+    held over the step: each mode is driven by
     the body force at the height of its mass, as in the vehicle kernel
     (:func:`tankmj.vehicle.liquid_step.drive_modes`; while one of those does not point down the modes keep
     their state); the table is read at the effective slopes about the origin's
     (:func:`tankmj.vehicle.liquid_step.effective_slopes`). ``mass`` the liquid's (kg). ``out`` (N_OUT): see
     the O_* offsets (N, N m about the tank origin, m, kg m^2 about the cg)."""
     sl = st.slosh[0]
+    fx, fy, fz = inp[I_F], inp[I_F + 1], inp[I_F + 2]
     gx, gy = fx, fy
     if dyn != 0:
-        a, al, w = (-fx, -fy, -fz), (al0, al1, al2), (w0, w1, w2)  # the origin's accelerometer: a = -f
+        a = (-fx, -fy, -fz)  # the origin's accelerometer: a = -f
+        al = (inp[I_AL], inp[I_AL + 1], inp[I_AL + 2])
+        w = (inp[I_W], inp[I_W + 1], inp[I_W + 2])
         if L.modes_driven_down(0, p, a, al, w, a, al, w):
             L.drive_modes(0, p, sl, a, al, w, a, al, w)
         sp, sq = L.effective_slopes(0, p, sl, fx / fz, fy / fz)
         gx, gy = sp * fz, sq * fz
     liq = st.liq[0]
-    lookup_into(tP, tQ, tiP, tiQ, tC, p_max, q_max, sgn_p, sgn_q, p_shift, gx, gy, fz, liq)
+    lookup_into(table.P, table.Q, table.iP, table.iQ, table.C, table.p_max, table.q_max, table.sign_p, table.sign_q,
+                p_shift, gx, gy, fz, liq)
     for k in range(6):
         mj.xfrc[0, k] = 0.0
     if dyn != 0:

@@ -15,7 +15,7 @@ from ..liquid.solve import G, body_force
 from ..liquid.table import TableArrays
 from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
-from .kernel import N_OUT, liquid_step, one_body_views
+from .kernel import I_F, N_IN, N_OUT, liquid_step, one_body_views
 
 TABLE = "table.npz"
 
@@ -64,12 +64,13 @@ class FmuLiquid:
         self.out = np.zeros(N_OUT)
         # the initial state: the liquid at rest in the tank at rest (the modes at the static slopes)
         self._f = np.array([0.0, 0.0, -G])
-        # the compiled step, resolved once to its entry point for these arrays (numba's dispatcher re-types
-        # its ~20 arguments on every call, ~6 us)
-        t = self.table
-        self._args = (self.mass_kg, None, self.st, self.ix, self.views, t.P, t.Q, t.iP, t.iQ, t.C, float(t.p_max),
-                      float(t.q_max), t.sign_p, t.sign_q, self.p_shift)
-        full = (self.dyn, self._args[0], self.p0, *self._args[2:], 0.0, 0.0, -G, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self.out)
+        # the compiled step, resolved once to its entry point for these arguments (numba's dispatcher re-types
+        # them on every call, ~6 us)
+        self.inp = np.zeros(N_IN)
+        self.inp[I_F + 2] = -G
+        t = self.table._replace(p_max=float(self.table.p_max), q_max=float(self.table.q_max))
+        self._args = (self.mass_kg, self.st, self.ix, self.views, t, self.p_shift, self.inp, self.out)
+        full = (self.dyn, self.mass_kg, self.p0, *self._args[1:])
         liquid_step(*full)  # compiles, or loads from numba's cache
         self._step = liquid_step.overloads[tuple(liquid_step.typeof_pyval(a) for a in full)].entry_point
         self.st.slosh[:] = 0.0  # (the identity moved nothing: the modes at rest; cleared all the same)
@@ -89,9 +90,9 @@ class FmuLiquid:
             for k, w in enumerate(self.modes.omega_rad_s):
                 self.p.sl_T[0, k] = L.slosh_transition(w, self.zeta, step)
             self._dt = step
+        self.inp[:] = (fx, fy, fz, alx, aly, alz, wx, wy, wz)
         a = self._args
-        self._step(self.dyn, a[0], self.p if adv else self.p0, *a[2:], fx, fy, fz, float(alx), float(aly), float(alz),
-                   float(wx), float(wy), float(wz), self.out)
+        self._step(self.dyn, a[0], self.p if adv else self.p0, *a[1:])
         return self.out.tolist()
 
 
