@@ -18,7 +18,7 @@ LAYERS = [
     {"sim", "warmup"},  # warmup: the slot loop compiled in a worker, called by sim and calling it
     {"fmu", "sweep", "optimize"},
     {"report"},
-    {"api", "sweep_cli", "cli", "__main__"},
+    {"api", "sweep_cli", "cli", "__main__", "precompile"},  # precompile: runs the program's first uses
 ]
 ROOT = Path(tankmj.__file__).parent
 
