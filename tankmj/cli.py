@@ -448,7 +448,7 @@ def cmd_optimize(a, argv_text):
         from .optimize import tables
 
         t = a.what[len("table-"):].replace("-", ".")
-        from .io import ensure_dir
+        from .io import FolderLock, ensure_dir
 
         out = ensure_dir(a.out, "--out")
         if a.starts < 1:
@@ -457,24 +457,10 @@ def cmd_optimize(a, argv_text):
         bad = [i for i in a.rows or [] if not 0 <= i < n_all]
         if bad:
             raise TankmjError("--rows", f"row indices are 0..{n_all - 1} (Table {t} has {n_all} rows), got {bad[0]}")
-        store = tables.TableStore(out, t, a.starts, a.seed, restart=a.restart)
-        n = n_all if not a.rows else len(set(a.rows))
-        have = len(set(a.rows or range(n_all)) & store.rows.keys())
-        print(f"Table {t}: {n} rows, {a.starts} SLSQP starts each, {a.workers or os.cpu_count()} processes"
-              + (f"; {have} done before, in {store.json}" if have else ""), file=sys.stderr)
-        try:
-            rows, secs = tables.run_table(t, a.starts, a.seed, a.workers, a.rows, progress=_rows_progress(), store=store)
-        except KeyboardInterrupt as e:  # the finished rows are in the store: a rerun resumes from them
-            kept = len(set(a.rows or range(n_all)) & store.rows.keys())
-            print(f"tankmj: {interrupts.describe(e)}: {kept} of {n} rows of Table {t} done"
-                  + (f", in {store.csv}; rerun the same command to resume" if kept else "; rerun the same command to start again"),
-                  file=sys.stderr)
-            return interrupts.exit_code(e)
-        _atomic_write(store.png, lambda tmp: tables.plot_table(store.ordered(), tmp, t))
-        ok = sum(1 for r in rows if r.get("status") == "ok")
-        print(f"wrote {store.csv} and .png: {ok}/{len(rows)} rows solved"
-              + (f" ({len(rows) - have} now, {have} before)" if have else "") + f" in {secs:.0f} s")
-        return 0
+        # one writer per table and folder: a second one at once is refused (it would interleave the rows)
+        with FolderLock(out / f".{tables.stem(t)}.lock", "--out",
+                        f"another tankmj optimize {a.what} is writing to {out} (use another --out folder)"):
+            return _optimize_table(a, t, out, n_all)
     if not a.out.lower().endswith(".toml"):
         raise TankmjError("--out", f"must be a .toml file, got {a.out!r}")
     if a.starts < 1:
@@ -543,6 +529,30 @@ def cmd_optimize(a, argv_text):
     print(f"wrote {a.out} and {png}; {res.feasible_starts}/{len(res.runs)} starts feasible, objective spread {res.spread:.3g}",
           file=sys.stderr if a.json else sys.stdout)
     return 0
+
+
+def _optimize_table(a, t, out, n_all):
+    from .optimize import tables
+
+    store = tables.TableStore(out, t, a.starts, a.seed, restart=a.restart)
+    n = n_all if not a.rows else len(set(a.rows))
+    have = len(set(a.rows or range(n_all)) & store.rows.keys())
+    print(f"Table {t}: {n} rows, {a.starts} SLSQP starts each, {a.workers or os.cpu_count()} processes"
+          + (f"; {have} done before, in {store.json}" if have else ""), file=sys.stderr)
+    try:
+        rows, secs = tables.run_table(t, a.starts, a.seed, a.workers, a.rows, progress=_rows_progress(), store=store)
+    except KeyboardInterrupt as e:  # the finished rows are in the store: a rerun resumes from them
+        kept = len(set(a.rows or range(n_all)) & store.rows.keys())
+        print(f"tankmj: {interrupts.describe(e)}: {kept} of {n} rows of Table {t} done"
+              + (f", in {store.csv}; rerun the same command to resume" if kept else "; rerun the same command to start again"),
+              file=sys.stderr)
+        return interrupts.exit_code(e)
+    _atomic_write(store.png, lambda tmp: tables.plot_table(store.ordered(), tmp, t))
+    ok = sum(1 for r in rows if r.get("status") == "ok")
+    print(f"wrote {store.csv} and .png: {ok}/{len(rows)} rows solved"
+          + (f" ({len(rows) - have} now, {have} before)" if have else "") + f" in {secs:.0f} s")
+    return 0
+
 
 
 def cmd_run(a):

@@ -104,6 +104,35 @@ _TEMP = re.compile(r"^\.(?P<target>.+)\." + TEMP_MARK + r"(?P<pid>\d+)\.[a-z0-9_
 STALE_AGE_S = 10.0  # a temporary file younger than this is never stale (its writer may be starting)
 
 
+class FolderLock:
+    """One writer at a time for a folder's results: ``with FolderLock(path, what, busy):`` holds an exclusive
+    ``flock`` on the file ``path`` (made if missing, never removed) while the block runs; a second writer is
+    refused at once, ``TankmjError(what, busy)``. The lock goes with the process (a killed writer leaves none
+    held). Where ``flock`` is missing (another OS) nothing is locked."""
+
+    def __init__(self, path: Path, what: str, busy: str):
+        self.path, self.what, self.busy, self.fh = Path(path), what, busy, None
+
+    def __enter__(self):
+        try:
+            self.fh = open(self.path, "a")
+        except OSError as e:
+            raise TankmjError(self.what, f"cannot write in {self.path.parent}: {os_error_text(e)}") from None
+        try:
+            import fcntl
+
+            fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:
+            pass
+        except OSError:
+            self.fh.close()
+            raise TankmjError(self.what, self.busy) from None
+        return self
+
+    def __exit__(self, *exc):
+        self.fh.close()
+
+
 def temp_file(path: Path, suffix: str) -> tuple[int, str]:
     """A new temporary file for ``path`` in its folder, named ``.<name>.tankmj-<pid>.<random><suffix>``, open
     and locked (``flock``) by this process until the descriptor closes; returns (fd, its path). Raises OSError."""

@@ -591,3 +591,21 @@ def test_ctrl_c_while_the_command_imports_and_starts_its_warm_up_worker(tmp_path
     assert rec["left"] == [], why
     if moment.startswith("server"):
         assert rec["alive_at_exit"] == [], why
+
+
+def test_a_second_optimize_table_into_the_same_folder_at_once_is_refused(tmp_path):
+    """Two `optimize table-2-1` into one folder at once would interleave their rows: while one holds the
+    folder's lock for the table (here this test, through the same FolderLock), a second is refused at once with
+    one line and exit 2, and has written nothing; with the lock released it runs."""
+    from tankmj.io import FolderLock
+    from tankmj.optimize.tables import stem
+
+    out = tmp_path / "t"
+    out.mkdir()
+    args = [sys.executable, "-m", "tankmj.cli", "optimize", "table-2-1", "--rows", "0", "--starts", "1", "--workers", "1",
+            "--out", str(out)]
+    with FolderLock(out / f".{stem('2.1')}.lock", "--out", "held by the test"):
+        p = subprocess.run(args, env=_env(), capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1, p.stderr
+    assert "another tankmj optimize table-2-1 is writing to" in p.stderr
+    assert sorted(f.name for f in out.iterdir()) == [f".{stem('2.1')}.lock"]

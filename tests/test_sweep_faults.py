@@ -310,3 +310,16 @@ def test_sigterm_on_run_finalises_the_log(tmp_path):
 
     assert out.is_file() and not list(tmp_path.glob(".x.mcap*"))
     assert read_metadata(out)["run_status"]["status"] == "interrupted"
+
+
+def test_a_second_sweep_into_the_same_folder_at_once_is_refused(tmp_path):
+    # the folder's lock (tankmj.io.FolderLock, as optimize's tables take theirs): refused before anything runs
+    from tankmj.io import FolderLock
+
+    sw = _sweep(tmp_path, f'name = "s"\nbase = "{BASE}"\n[set]\nduration_s = 0.5\n[axes]\nfill = [0.4]\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    with FolderLock(out / st.LOCK, "out", "held by the test"):
+        with pytest.raises(TankmjError, match=r"^out: another sweep is writing to "):
+            run_sweep(sw, out, engine="serial", progress=False)
+    assert not (out / st.RESULTS).exists()

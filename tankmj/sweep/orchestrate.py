@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from ..errors import TankmjError
-from ..io import ensure_dir, os_error_text, remove_stale_temps
+from ..io import FolderLock, ensure_dir, os_error_text, remove_stale_temps
 from ..interrupts import cause as interrupt_cause
 from . import engines, identity
 from .engines import Control
@@ -142,30 +142,6 @@ class _Progress:
             self.emit(msg)
 
 
-class _Lock:
-    def __init__(self, path: Path):
-        self.path, self.fh = path, None
-
-    def __enter__(self):
-        try:
-            self.fh = open(self.path, "a")
-        except OSError as e:
-            raise TankmjError("out", f"cannot write in {self.path.parent}: {os_error_text(e)}") from None
-        try:
-            import fcntl
-
-            fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:
-            pass
-        except OSError:
-            self.fh.close()
-            raise TankmjError("out", f"another sweep is writing to {self.path.parent}") from None
-        return self
-
-    def __exit__(self, *exc):
-        self.fh.close()
-
-
 def run_sweep(sweep_path, out_dir, workers=None, engine="processes", dask=None, keep_logs=False,
               progress=True, restart=False, run_timeout_s=None, runner=None) -> dict:
     """Run (or resume) the sweep ``sweep_path`` into ``out_dir``; returns a summary dict.
@@ -217,7 +193,7 @@ def run_sweep(sweep_path, out_dir, workers=None, engine="processes", dask=None, 
     t0 = time.perf_counter()
     ctl = Control(grace_s=STOP_GRACE_S, timeout_s=run_timeout_s, runner=runner)
     state = {"signum": None, "changed": [], "retry": {}}
-    with _Lock(out / LOCK):
+    with FolderLock(out / LOCK, "out", f"another sweep is writing to {out}"):
         for folder in (out, out / LOGS):  # what writers killed in an earlier session left (their processes gone)
             remove_stale_temps(folder)
         if restart:
