@@ -160,7 +160,7 @@ def slosh_advance(s, p, sl):
 SLOSH_MAX_AMPLITUDE = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def slosh_out_of_range(s, p, x):
     """Whether a slosh mode of slot ``s`` moves faster than an oscillation of amplitude
     :data:`SLOSH_MAX_AMPLITUDE` (|s'| > omega; padded records, ``sl_w2 = 0``, never do)."""
@@ -185,7 +185,7 @@ def slosh_step(s, p, sl, h0, h1, k0, k1):
     return k0 + d0, k1 + d1
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def slosh_reaction(s, ix, p, x, mj):
     """The modes' reaction on the rigidly carried liquid body (docs/slosh.md "In the vehicle"): a
     compartment's cg accelerates relative to the tank by phi J s'' (tank frame): the tank pushes it with
@@ -280,7 +280,7 @@ def _extrapolated3(v0, v1, v2, lp, at, fresh):
     return (m0, m1, m2), (e0, e1, e2)
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _rigid_body_force(s, ix, p, mj, R):
     """The body force per unit mass (tank frame) of the vehicle's rigid-body motion at the tank's attitude
     ``R`` (docs/slosh_kernel_spec.md section 3): f = R^T (g_world - a_rb), a_rb horizontal: along the
@@ -361,7 +361,7 @@ def effective_slopes(s, p, sl, p0, q0):
     return p0 + d0, q0 + d1
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def liquid_after_step(s, ix, p, x, mj, tab):
     """The liquid's cg and inertia for slot ``s``'s next step, written to the liquid body's ``body_ipos``,
     ``body_inertia`` and ``body_iquat``: called by the step between ``mj_step2`` and ``mj_step1``, so the

@@ -174,7 +174,7 @@ def body_poses(a, dm):
     return carray(_f64_ptr(a[A_XPOS]), (nb, 3)), carray(_f64_ptr(a[A_XQUAT]), (nb, 4))
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def bad_count(a, bad):
     """The sum of MuJoCo's warning counters ``bad`` (:data:`BAD`) of the simulation at row ``a``."""
     w = carray(_i32_ptr(a[A_WARN]), (2 * N_WARNING,))

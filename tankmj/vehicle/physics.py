@@ -345,7 +345,7 @@ def _segment(seg, nt):
     return np.uint64(nt - SIMD_LANES), np.uint64(nt)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
+@njit(cache=True, error_model="numpy", fastmath={"contract"}, forceinline=True)
 def _wheels(s, ix, p, u, x, mj, rd):
     """The tyres and brakes in three passes: the contact geometry and slips per wheel (scalar), the slip
     relaxation and the Magic Formula per tyre (loops the compiler vectorises: four tyres at once, over
@@ -557,7 +557,7 @@ def _road_wheel_forces(w, t0, nt_w, tw, hub, xf, diag):
     diag[D_KAPPA, w], diag[D_ALPHA, w] = skap / nt_w, salp / nt_w
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _suspension(s, ix, p, mj):
     qpos, qvel, qfrc = mj.qpos, mj.qvel, mj.qfrc
     for k in range(ix.bounce_q.shape[0]):
@@ -574,7 +574,7 @@ def _suspension(s, ix, p, mj):
         qfrc[ix.roll_d[k]] -= h * cr * (fl - fr) + p.aux_roll[s, k] * qr
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _steering(s, ix, p, u, x, mj):
     qpos, qvel, qfrc = mj.qpos, mj.qvel, mj.qfrc
     diag, steer_int = x.diag[s], x.steer_int[s]
@@ -588,7 +588,7 @@ def _steering(s, ix, p, u, x, mj):
         qfrc[ix.steer_d[j]] += kp * err + ki * steer_int[j] - kd * qvel[ix.steer_d[j]]
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def _fifth_wheel(s, ix, p, mj):
     th = mj.qpos[ix.fw_roll_q]
     free = p.fw_lash[s]
@@ -599,7 +599,7 @@ def _fifth_wheel(s, ix, p, mj):
     mj.qfrc[ix.fw_roll_d] -= m
 
 
-@njit(cache=True)
+@njit(cache=True, forceinline=True)
 def sim_forces(s, ix, p, u, x, mj, tab, rd):
     """All forces of slot ``s``'s coming step into its xfrc_applied / qfrc_applied (tyres on the road ``rd``
     (:class:`tankmj.vehicle.road.Road`), brakes, suspensions, steering, fifth wheel, the slosh modes'
