@@ -123,3 +123,23 @@ def test_lift_off_cause_tells_roll_from_pitch():
     assert lift_off_cause(mixed, 2, 8, THESIS) == "pitch"
     mixed[2, 9] = 50e3  # mean 25 kN (-15 kN), the wheel 25 kN below it
     assert lift_off_cause(mixed, 2, 8, THESIS) == "roll"
+
+
+def test_longest_locked_run_matches_a_record_by_record_count():
+    """wheel_lock_max_s's run length (results._longest_run) against counting the records one by one."""
+    from tankmj.sim.results import _longest_run
+
+    def by_hand(flags):
+        best = 0
+        for w in range(flags.shape[1]):
+            run = 0
+            for x in flags[:, w]:
+                run = run + 1 if x else 0
+                best = max(best, run)
+        return best
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        flags = rng.random((int(rng.integers(0, 40)), int(rng.integers(1, 5)))) < rng.random()
+        assert _longest_run(flags) == by_hand(flags)
+    assert _longest_run(np.ones((5, 2), bool)) == 5 and _longest_run(np.zeros((0, 3), bool)) == 0

@@ -136,16 +136,23 @@ def braking_control_metrics(t, col: dict, kappa, m: dict) -> dict:
     t = np.asarray(t, float)
     locked = locked_wheels(col, kappa)
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    longest = 0
-    for w in range(locked.shape[1]):
-        run = best = 0
-        for x in locked[:, w]:
-            run = run + 1 if x else 0
-            best = max(best, run)
-        longest = max(longest, best)
+    longest = _longest_run(locked)
     stop = m.get("braking_distance_m") if (m.get("braking_end_speed_kmh") is not None
                                            and m["braking_end_speed_kmh"] < 3.6) else None
     return {"wheel_lock_max_s": longest * dt, "stopping_distance_m": stop}
+
+
+def _longest_run(flags) -> int:
+    """The most consecutive True records of any column of ``flags`` (n, w)."""
+    f = np.zeros((flags.shape[0] + 2, flags.shape[1]), np.int8)
+    f[1:-1] = flags
+    d = np.diff(f, axis=0)  # +1 where a run starts, -1 after it ends (record index)
+    longest = 0
+    for w in range(flags.shape[1]):
+        starts, ends = np.flatnonzero(d[:, w] == 1), np.flatnonzero(d[:, w] == -1)
+        if len(starts):
+            longest = max(longest, int((ends - starts).max()))
+    return longest
 
 
 def rsc_metrics(t, col: dict) -> dict:
