@@ -32,7 +32,12 @@ mean number of simulations per global step; the full map's extrapolation (x 15: 
 200 runs of scenarios/standard/exit_ramp.toml (45..75 km/h x fills 0.3/0.5/0.7: the driver, the speed
 controller and the road inside the compiled loop; the runs past the critical speed end at the lift-off):
 the batch loop's time per sim-step against a bare mj_step (goal: at most 1.2x), and against the same 200
-runs open loop (no road, no driver: the closed loop's own cost, the machine's load shared).
+runs open loop (no road, no driver: the closed loop's own cost, the machine's load shared). The figure
+is run 0's (the loop's time per sim-step when it ended: the last results not in it). Breakdown per kind
+and repetition: main_thread_cpu_us_per_sim_step, the Python thread's CPU (the runs' builds, results and
+metrics; it shares the 2 cores with the stepping threads) and whole_call_us_per_sim_step, run_many's
+loop time with every result made, over the sim-steps. The closed loop's runs past the critical speed end
+early, so their results are made while the others step (in the figure), the open loop's at the end (not).
 
     python benchmarks/sweep.py --memory   # peak memory of a 256-run batch, ~2-3 minutes
 
@@ -158,10 +163,17 @@ def exit_ramp_bench(n_runs: int = 200):
     open_ = [scenario_from_dict({k: v for k, v in sc.as_dict().items() if k not in ("road", "driver")},
                                 name=f"open{j}") for j, sc in enumerate(open_)]
     out = {"closed": [], "open": []}
+    # the breakdown: the main thread's CPU (the runs' build, results and metrics, which share the cores
+    # with the stepping threads) per sim-step, and the whole call (the last results included) per sim-step
+    python, whole = {"closed": [], "open": []}, {"closed": [], "open": []}
     statuses = {}
     for rep in range(2):
         for kind, batch in (("closed", scns), ("open", open_)):
-            res = run_many(batch)
+            st = {}
+            c0 = time.thread_time()
+            res = run_many(batch, stats=st)
+            python[kind].append((time.thread_time() - c0) / st["sim_steps"] * 1e6)
+            whole[kind].append(st["loop_s"] / st["sim_steps"] * 1e6)
             out[kind].append(res[0]["timing"]["us_per_sim_step"])
             if kind == "closed" and rep == 0:
                 for r in res:
@@ -170,7 +182,8 @@ def exit_ramp_bench(n_runs: int = 200):
     print(json.dumps({"bare_us_per_step": bare, "closed_loop_us_per_sim_step": closed,
                       "open_loop_us_per_sim_step": opened, "closed_over_open": closed / opened,
                       "closed_ratio_to_bare": closed / bare, "open_ratio_to_bare": opened / bare, "goal_ratio": 1.2,
-                      "runs": n_runs, "repetitions_us": out, "closed_statuses": statuses}, indent=1))
+                      "runs": n_runs, "repetitions_us": out, "closed_statuses": statuses,
+                      "main_thread_cpu_us_per_sim_step": python, "whole_call_us_per_sim_step": whole}, indent=1))
 
 
 def _warm(jobs):

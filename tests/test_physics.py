@@ -240,9 +240,7 @@ def test_the_tyres_on_a_road_plane_are_the_flat_ones_turned(grade, crossfall):
                            "profile": [{"station_m": 0.0, "grade": grade, "crossfall": crossfall}]}, ".")
     a = road.arrays()
     R = RD.new(1, len(a.s), len(a.ps), len(a.fs))
-    for f in ("s", "x", "y", "psi", "kap", "ps", "pz", "pg", "pc", "fs", "fl", "fr"):
-        getattr(R, f)[0] = getattr(a, f)
-    R.n_line[0], R.n_prof[0], R.n_fric[0], R.on[0] = len(a.s), len(a.ps), len(a.fs), 1
+    RD.set_slot(R, 0, a)
     R.lmu[0, 0, :nt], R.lmu[0, 1, :nt] = c[MF.C.LMUX], c[MF.C.LMUY]
     mj.site_xpos[:] = mj.site_xpos @ Q.T
     mj.site_xmat[:] = np.einsum("ij,njk->nik", Q, mj.site_xmat.reshape(-1, 3, 3)).reshape(-1, 9)

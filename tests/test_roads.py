@@ -28,9 +28,7 @@ def _kernel_road(road):
     """One slot of the kernel's Road holding ``road`` (as tankmj.sim.slots.Slots.set_road fills it)."""
     a = road.arrays()
     R = RD.new(1, len(a.s), len(a.ps), len(a.fs))
-    for f in ("s", "x", "y", "psi", "kap", "ps", "pz", "pg", "pc", "fs", "fl", "fr"):
-        getattr(R, f)[0] = getattr(a, f)
-    R.n_line[0], R.n_prof[0], R.n_fric[0], R.on[0] = len(a.s), len(a.ps), len(a.fs), 1
+    RD.set_slot(R, 0, a)
     return R
 
 

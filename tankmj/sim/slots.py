@@ -120,13 +120,7 @@ class Slots:
         if any(need[k] > have[k] for k in need):
             R = _grown(R, max(need["line"], have["line"]), max(need["prof"], have["prof"]), max(need["fric"], have["fric"]))
             self.kernel = self.kernel._replace(road=R)
-        R.n_line[s], R.n_prof[s], R.n_fric[s] = len(arrays.s), len(arrays.ps), len(arrays.fs)
-        for f in ("s", "x", "y", "psi", "kap", "ps", "pz", "pg", "pc", "fs", "fl", "fr"):
-            row, v = getattr(R, f)[s], getattr(arrays, f)
-            row[:len(v)] = v
-            row[len(v):] = v[-1] if f in ("s", "ps", "fs") else 0.0  # (beyond the true size: never read)
-        R.hint[s] = 0
-        R.on[s] = 1
+        RD.set_slot(R, s, arrays)
 
     def set_driver(self, s: int, spec, every: int, speed_m_s: float) -> None:
         """Slot ``s``'s driver (a :class:`tankmj.sim.driving.DriverSpec`; None: none) and its speed controller
@@ -330,7 +324,7 @@ def _grown(R, m: int, q: int, f: int):
     """``R`` with room for ``m`` line samples, ``q`` profile points, ``f`` friction zones per slot."""
     out = {}
     for k, v in zip(R._fields, R):
-        size = {"s": m, "x": m, "y": m, "psi": m, "kap": m, "ps": q, "pz": q, "pg": q, "pc": q, "fs": f, "fl": f,
+        size = {"s": m, "x": m, "y": m, "psi": m, "cpsi": m, "spsi": m, "kap": m, "ps": q, "pz": q, "pg": q, "pc": q, "fs": f, "fl": f,
                 "fr": f}.get(k)
         if size is None:
             out[k] = v

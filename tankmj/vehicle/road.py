@@ -51,6 +51,8 @@ class Road(NamedTuple):
     x: np.ndarray
     y: np.ndarray
     psi: np.ndarray  # rad
+    cpsi: np.ndarray  # cos(psi), sin(psi) (set with psi: :func:`set_slot`)
+    spsi: np.ndarray
     kap: np.ndarray  # 1/m, of interval i
     n_prof: np.ndarray
     ps: np.ndarray  # (n, q) m
@@ -70,15 +72,16 @@ def new(n: int, m: int = 2, q: int = 1, f: int = 1, tyres_max: int = 64) -> Road
     friction zones per slot."""
     z = np.zeros
     return Road(on=z(n, np.int8), n_line=np.full(n, 2, np.int64), s=np.tile(np.arange(m, dtype=float), (n, 1)),
-                x=z((n, m)), y=z((n, m)), psi=z((n, m)), kap=z((n, m)), n_prof=np.ones(n, np.int64), ps=z((n, q)),
+                x=z((n, m)), y=z((n, m)), psi=z((n, m)), cpsi=np.ones((n, m)), spsi=z((n, m)), kap=z((n, m)), n_prof=np.ones(n, np.int64), ps=z((n, q)),
                 pz=z((n, q)), pg=z((n, q)), pc=z((n, q)), n_fric=np.ones(n, np.int64), fs=z((n, f)),
                 fl=np.ones((n, f)), fr=np.ones((n, f)), lmu=np.ones((n, 2, tyres_max)), hint=z((n, N_HINTS), np.int64))
 
 
 @njit(error_model="numpy", forceinline=True)
-def _in_interval(s, x, y, psi, kap, i, px, py):
-    """(delta, lateral) of the point (px, py) on the arc of interval i (from its start, along it; + left)."""
-    c, sn = math.cos(psi[i]), math.sin(psi[i])
+def _in_interval(x, y, cpsi, spsi, kap, i, px, py):
+    """(delta, lateral) of the point (px, py) on the arc of interval i (from its start, along it; + left);
+    ``cpsi``, ``spsi``: the cosines and sines of the samples' headings."""
+    c, sn = cpsi[i], spsi[i]
     dx, dy = px - x[i], py - y[i]
     a = dx * c + dy * sn
     b = -dx * sn + dy * c
@@ -90,13 +93,13 @@ def _in_interval(s, x, y, psi, kap, i, px, py):
 
 
 @njit(error_model="numpy", forceinline=True)
-def project(s, x, y, psi, kap, n, px, py, i0):
-    """Where the point (px, py) is on the reference line of samples ``s, x, y, psi, kap`` (the first ``n``):
-    (station, lateral offset (+ left), heading there, curvature there, its interval), walking from
-    interval ``i0``."""
+def project(s, x, y, psi, cpsi, spsi, kap, n, px, py, i0):
+    """Where the point (px, py) is on the reference line of samples ``s, x, y, psi, kap`` (the first ``n``;
+    ``cpsi``, ``spsi`` the cosines and sines of ``psi``): (station, lateral offset (+ left), heading there,
+    curvature there, its interval), walking from interval ``i0``."""
     last = n - 2
     i = min(max(i0, 0), last)
-    d, l = _in_interval(s, x, y, psi, kap, i, px, py)
+    d, l = _in_interval(x, y, cpsi, spsi, kap, i, px, py)
     for _ in range(MAX_WALK):
         if d < 0.0 and i > 0:
             i -= 1
@@ -104,7 +107,7 @@ def project(s, x, y, psi, kap, n, px, py, i0):
             i += 1
         else:
             break
-        d, l = _in_interval(s, x, y, psi, kap, i, px, py)
+        d, l = _in_interval(x, y, cpsi, spsi, kap, i, px, py)
     return s[i] + d, l, psi[i] + kap[i] * d, kap[i], i
 
 
@@ -122,8 +125,9 @@ def interval_at(s, n, st, i0):
 
 
 @njit(error_model="numpy", forceinline=True)
-def point(s, x, y, psi, kap, n, st, lat, i0):
-    """(x, y, heading, interval) of the point at station ``st`` and lateral offset ``lat`` (+ left)."""
+def point(s, x, y, psi, cpsi, spsi, kap, n, st, lat, i0):
+    """(x, y, heading, interval) of the point at station ``st`` and lateral offset ``lat`` (+ left)
+    (arguments as :func:`project`'s)."""
     i = interval_at(s, n, st, i0)
     d = st - s[i]
     k = kap[i]
@@ -132,7 +136,7 @@ def point(s, x, y, psi, kap, n, st, lat, i0):
         al, le = d * (1.0 - th * th / 6.0), d * th / 2.0
     else:
         al, le = math.sin(th) / k, (1.0 - math.cos(th)) / k
-    c, sn = math.cos(psi[i]), math.sin(psi[i])
+    c, sn = cpsi[i], spsi[i]
     h = psi[i] + th
     return (x[i] + al * c - le * sn - lat * math.sin(h), y[i] + al * sn + le * c + lat * math.cos(h), h, i)
 
@@ -173,9 +177,12 @@ def ground(R, s, h, px, py):
     point). The flat road (``on`` 0): (0, 0, 0, 1, 1)."""
     if R.on[s] == 0:
         return 0.0, 0.0, 0.0, 1.0, 1.0
-    st, lat, hd, k, i = project(R.s[s], R.x[s], R.y[s], R.psi[s], R.kap[s], R.n_line[s], px, py, R.hint[s, h])
+    st, lat, hd, k, i = project(R.s[s], R.x[s], R.y[s], R.psi[s], R.cpsi[s], R.spsi[s], R.kap[s], R.n_line[s], px, py,
+                                R.hint[s, h])
     R.hint[s, h] = i
     z, zs, zl = surface(R.ps[s], R.pz[s], R.pg[s], R.pc[s], R.n_prof[s], st, lat)
+    if zs == 0.0 and zl == 0.0:  # level there: the normal is up (the heading's cos and sin not needed)
+        return z, 0.0, 0.0, 1.0, friction(R.fs[s], R.fl[s], R.fr[s], R.n_fric[s], st, lat)
     # the gradient of z in the world plane: along the line dz/ds over the stretch (1 - k l) of the offset
     # curve, across it dz/dl
     a, b = zs / (1.0 - k * lat), zl
@@ -191,7 +198,8 @@ def where(R, s, h, px, py):
     column ``h``); (px, py, 0, 0) on the flat road (station along x, offset along y)."""
     if R.on[s] == 0:
         return px, py, 0.0, 0.0
-    st, lat, hd, k, i = project(R.s[s], R.x[s], R.y[s], R.psi[s], R.kap[s], R.n_line[s], px, py, R.hint[s, h])
+    st, lat, hd, k, i = project(R.s[s], R.x[s], R.y[s], R.psi[s], R.cpsi[s], R.spsi[s], R.kap[s], R.n_line[s], px, py,
+                                R.hint[s, h])
     R.hint[s, h] = i
     return st, lat, hd, k
 
@@ -201,19 +209,48 @@ def point_of(R, s, h, st, lat):
     """(x, y, heading) of the point at station ``st``, lateral offset ``lat`` on slot ``s``'s road."""
     if R.on[s] == 0:
         return st, lat, 0.0
-    px, py, hd, i = point(R.s[s], R.x[s], R.y[s], R.psi[s], R.kap[s], R.n_line[s], st, lat, R.hint[s, h])
+    px, py, hd, i = point(R.s[s], R.x[s], R.y[s], R.psi[s], R.cpsi[s], R.spsi[s], R.kap[s], R.n_line[s], st, lat,
+                          R.hint[s, h])
     R.hint[s, h] = i
     return px, py, hd
 
 
 # --- for Python (drawing, cones, metrics): the same functions over arrays of points ------------------
 @njit(cache=True)
+def headings_into(psi, cpsi, spsi):
+    """cpsi[i], spsi[i] = cos(psi[i]), sin(psi[i]) (compiled: the same cos and sin the look-ups took of
+    the headings each time before they were kept)."""
+    for i in range(psi.shape[0]):
+        cpsi[i], spsi[i] = math.cos(psi[i]), math.sin(psi[i])
+
+
+#: the rows of a slot that :func:`set_slot` fills from a road's arrays (:class:`tankmj.sim.roads.RoadArrays`)
+ROW_FIELDS = ("s", "x", "y", "psi", "kap", "ps", "pz", "pg", "pc", "fs", "fl", "fr")
+
+
+def set_slot(R: Road, s: int, a) -> None:
+    """Slot ``s`` of ``R`` on the road of ``a`` (a :class:`tankmj.sim.roads.RoadArrays`; ``R`` at least as
+    wide): its rows (past the true sizes the last station, zeros elsewhere: never read), the headings'
+    cosines and sines, the hints from the start; on."""
+    R.n_line[s], R.n_prof[s], R.n_fric[s] = len(a.s), len(a.ps), len(a.fs)
+    for f in ROW_FIELDS:
+        row, v = getattr(R, f)[s], getattr(a, f)
+        row[:len(v)] = v
+        row[len(v):] = v[-1] if f in ("s", "ps", "fs") else 0.0
+    headings_into(R.psi[s], R.cpsi[s], R.spsi[s])
+    R.hint[s] = 0
+    R.on[s] = 1
+
+
+@njit(cache=True)
 def points_into(s, x, y, psi, kap, st, lat, out):
     """out[j] = (x, y, heading) of station st[j], lateral offset lat[j]."""
     i = 0
     n = s.shape[0]
+    cpsi, spsi = np.empty(n), np.empty(n)
+    headings_into(psi, cpsi, spsi)
     for j in range(st.shape[0]):
-        px, py, hd, i = point(s, x, y, psi, kap, n, st[j], lat[j], i)
+        px, py, hd, i = point(s, x, y, psi, cpsi, spsi, kap, n, st[j], lat[j], i)
         out[j, 0], out[j, 1], out[j, 2] = px, py, hd
 
 
@@ -223,8 +260,10 @@ def project_into(s, x, y, psi, kap, px, py, out):
     last one's interval: points in order along the road)."""
     i = 0
     n = s.shape[0]
+    cpsi, spsi = np.empty(n), np.empty(n)
+    headings_into(psi, cpsi, spsi)
     for j in range(px.shape[0]):
-        st, lat, hd, k, i = project(s, x, y, psi, kap, n, px[j], py[j], i)
+        st, lat, hd, k, i = project(s, x, y, psi, cpsi, spsi, kap, n, px[j], py[j], i)
         out[j, 0], out[j, 1], out[j, 2], out[j, 3] = st, lat, hd, k
 
 
