@@ -52,6 +52,13 @@ slosh: the same scenario with liquid_model = "slosh" (the dynamic liquid, docs/s
 vehicle steps, force kernel and run loop in us per step, interleaved with the kineto-static ones (best of
 ``REPEAT``, the machine is shared); slosh_ratio = slosh / kineto-static run loop. Goal (issue 13): <= 1.10.
 compartments_*: the same for the three-compartment T3 (30/70/50 %, six slosh mode records).
+
+    python benchmarks/step_cost.py --stages   # the compiled step's stages alone (CPU us per step)
+
+Per-step cost (branch perf, CPU, one slot, case-4 T3, 2 shared cores): calling the force kernel's and the
+liquid step's functions as compiled calls cost ~2.3 us a step (numba passes a NamedTuple of arrays as
+its members' scalars: ~1000 arguments a call); inlined into the step, the compiled step 17.0 -> 14.7 us
+(force kernel 4.5 -> 3.4, liquid step 0.92 -> 0.20; mj_step2 + mj_step1 ~9.1 of it).
 """
 
 from __future__ import annotations
@@ -86,6 +93,76 @@ def _forces_only(K, n):
     mj = N.views(K.mj.addr[0], K.mj.dims)
     for _ in range(n):
         P.sim_forces(0, K.index, K.params, K.inputs, K.state, mj, K.tables, K.road)
+
+
+def stage_costs(scn, n=3000) -> dict:
+    """``--stages``: CPU us per step of each stage of the compiled step, each run ``n`` times in one
+    compiled call on one slot of ``scn`` (500 steps in; the stages' arrays unmanaged, as in the slot loop):
+    the force kernel (tyres, brakes, suspensions, steering, fifth wheel) and its tyre/brake part alone,
+    the liquid step, mj_step2 + mj_step1, the controllers (the open loop's playback), and the
+    compiled step as a whole (``Slots.advance``, 100 steps a call). Compiled here uncached (a cached copy
+    would keep the kernel it was compiled with: numba checks this file's date, not the package's)."""
+    from tankmj.sim.kernel import control
+    from tankmj.vehicle import liquid_step as L
+
+    def nj(f):
+        return njit(cache=False)(f)
+
+    @nj
+    def forces(K, n):
+        K = N.unmanaged(K)
+        mj = N.views(K.mj.addr[0], K.mj.dims)
+        for _ in range(n):
+            P.sim_forces(0, K.index, K.params, K.inputs, K.state, mj, K.tables, K.road)
+
+    @nj
+    def wheels(K, n):
+        K = N.unmanaged(K)
+        mj = N.views(K.mj.addr[0], K.mj.dims)
+        for _ in range(n):
+            P._wheels(0, K.index, K.params, K.inputs, K.state, mj, K.road)
+
+    @nj
+    def liquid(K, n):
+        K = N.unmanaged(K)
+        mj = N.views(K.mj.addr[0], K.mj.dims)
+        for _ in range(n):
+            L.liquid_after_step(0, K.index, K.params, K.state, mj, K.tables)
+
+    @nj
+    def mujoco_steps(K, n):
+        a, fns = K.mj.addr[0], K.mj.fns
+        for _ in range(n):
+            N.call_md(fns[N.F_STEP2], a[N.A_MODEL], a[N.A_DATA])
+            N.call_md(fns[N.F_STEP1], a[N.A_MODEL], a[N.A_DATA])
+
+    @nj
+    def controllers(K, C, n):
+        K, C = N.unmanaged(K), N.unmanaged(C)
+        mj = N.views(K.mj.addr[0], K.mj.dims)
+        for j in range(n):
+            control.step(0, 1000 + j, 0.001, K.inputs, C, mj, K)
+
+    def cpu(f, reps=5):
+        f()
+        best = math.inf
+        for _ in range(reps):
+            c0 = time.process_time()
+            f()
+            best = min(best, time.process_time() - c0)
+        return best / n * 1e6
+
+    veh = build(scn).vehicle
+    sl = Slots.of(veh)
+    sl.advance(500)
+    out = {"step": cpu(lambda: [sl.advance(100) for _ in range(n // 100)])}
+    K, C = sl.kernel, sl.control
+    C.open_loop.on[0] = 1  # (advance turned it off; the speed hold stays off: Slots.of sets no driven wheels)
+    out["controllers"] = cpu(lambda: controllers(K, C, n))
+    # (the stages below repeat one state: mj_step last, which moves it)
+    out.update(forces=cpu(lambda: forces(K, n)), tyres_and_brakes=cpu(lambda: wheels(K, n)),
+               liquid=cpu(lambda: liquid(K, n)), mj_step2_and_step1=cpu(lambda: mujoco_steps(K, n)))
+    return out
 
 
 def _stepping(scn):
@@ -132,8 +209,13 @@ def slosh_cost(n=5000) -> dict:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
-    repeat = ap.parse_args().repeat
+    ap.add_argument("--stages", action="store_true", help="only the per-stage CPU cost of the compiled step")
+    args = ap.parse_args()
+    repeat = args.repeat
     scn = load_scenario(ROOT / "scenarios/thesis/case4_T3.toml")
+    if args.stages:
+        print(json.dumps({"stage_cpu_us_per_step": stage_costs(scn)}, indent=1))
+        return
     m = mujoco.MjModel.from_xml_string(open(ROOT / "mjcf/tractor_semitrailer.xml").read())
     d = mujoco.MjData(m)
     n = 5000
