@@ -302,3 +302,15 @@ def test_cli_bad_input_exit_2(args):
     assert rc == 2
     assert err.startswith("tankmj: error:") and len(err.strip().splitlines()) == 1
     assert "Traceback" not in err
+
+
+def test_a_large_sections_modes_are_the_same_in_every_solve():
+    # a mesh above the dense path's size goes to ARPACK (shift-invert), whose start vector is random by default:
+    # the modes and their shapes then moved in the last digits, and the shapes' signs, from one solve to the next
+    from tankmj.liquid.slosh import solve_section
+
+    sec = rectangular(8.0, 2.0)
+    a, b = (solve_section(sec, fill=0.5, n_modes=4, size=0.06) for _ in range(2))
+    assert a.assembly.K.shape[0] > 2500  # the ARPACK path
+    assert np.array_equal(a.phi, b.phi)
+    assert repr(a.result.modes) == repr(b.result.modes)

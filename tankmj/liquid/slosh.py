@@ -272,7 +272,10 @@ def _eigen(asm: Assembly, k: int, width: float):
         vec[I] = -X @ vF
         return lam, vec
     sigma = -0.01 * np.pi / width
-    return eigsh(asm.K.tocsc(), k=k, M=asm.M.tocsc(), sigma=sigma, which="LM", mode="normal")
+    # ARPACK's start vector fixed (by default it is random): the same section gives the same modes to the
+    # last digit in every run (a seeded random vector: the constant one is the sloshing problem's null mode)
+    v0 = np.random.default_rng(0).uniform(-1.0, 1.0, asm.K.shape[0])
+    return eigsh(asm.K.tocsc(), k=k, M=asm.M.tocsc(), sigma=sigma, which="LM", mode="normal", v0=v0)
 
 
 @dataclass(frozen=True)
