@@ -81,13 +81,11 @@ def seed(cache_dir: str, source: str = PREBUILT_DIR) -> int:
     n = 0
     try:
         for root, _, files in os.walk(source):
-            if os.path.exists(os.path.join(root, SEEDED)):
-                files = [f for f in files if f != SEEDED]
             dest = os.path.join(cache_dir, os.path.relpath(root, source))
             os.makedirs(dest, exist_ok=True)
             for f in files:
                 target = os.path.join(dest, f)
-                if os.path.exists(target):
+                if f == SEEDED or os.path.exists(target):  # (a source that was itself seeded has one)
                     continue
                 tmp = f"{target}.{os.getpid()}.tmp"
                 with open(os.path.join(root, f), "rb") as src, open(tmp, "wb") as out:

@@ -24,6 +24,7 @@ import json
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 from . import interrupts
@@ -554,7 +555,6 @@ def _optimize_table(a, t, out, n_all):
     return 0
 
 
-
 def cmd_run(a):
     from .sim.runner import run_one, stderr_progress
     from .sim.scenario import load_scenario
@@ -737,10 +737,10 @@ def _cache_build(scenarios):
                           "thesis/case4_T3.toml)")
     _stderr(f"compiling the kernels of {len(precompile.USES)} first uses into {paths.numba_cache_dir()} "
             "(1-3 minutes on 2 cores)")
+    start = time.monotonic()
     res = precompile.build(folder.resolve(), say=_stderr)
     bad = [o for o in res if not o.ok]
-    print(f"compiled the kernels of {len(res) - len(bad)} of {len(res)} first uses in {sum(o.wall_s for o in res):.0f} s "
-          f"of runs")
+    print(f"compiled the kernels of {len(res) - len(bad)} of {len(res)} first uses in {time.monotonic() - start:.0f} s")
     return 1 if bad else 0
 
 

@@ -84,14 +84,9 @@ def build(scenarios: Path, numba_dir: Path | None = None, say=print, workers: in
     """Runs :data:`USES` (the scenario files from ``scenarios``; a use whose file is missing is skipped) with
     numba's cache in ``numba_dir`` (None: the user's, as tankmj sets it) and liquid tables in a temporary
     cache; ``say(line)`` after each use. Returns each use's outcome."""
-    env = dict(os.environ)
-    env.pop("TANKMJ_WARMUP", None)
-    if numba_dir is not None:
-        env["NUMBA_CACHE_DIR"] = str(numba_dir)
-    else:
-        import tankmj  # noqa: F401  (sets NUMBA_CACHE_DIR to the user's folder for this version)
+    from .paths import numba_cache_dir
 
-        env["NUMBA_CACHE_DIR"] = os.environ["NUMBA_CACHE_DIR"]
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(numba_dir if numba_dir is not None else numba_cache_dir()))
     pkg_parent = str(Path(__file__).resolve().parents[1])  # this tankmj, whatever the child's sys.path
     env["PYTHONPATH"] = os.pathsep.join([pkg_parent] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     uses = [u for u in USES if all(Path(a.format(scenarios=scenarios, out="")).is_file()

@@ -68,8 +68,7 @@ class FmuLiquid:
         # them on every call, ~6 us)
         self.inp = np.zeros(N_IN)
         self.inp[I_F + 2] = -G
-        t = self.table._replace(p_max=float(self.table.p_max), q_max=float(self.table.q_max))
-        self._args = (self.mass_kg, self.st, self.ix, self.views, t, self.p_shift, self.inp, self.out)
+        self._args = (self.mass_kg, self.st, self.ix, self.views, self.table, self.p_shift, self.inp, self.out)
         full = (self.dyn, self.mass_kg, self.p0, *self._args[1:])
         liquid_step(*full)  # compiles, or loads from numba's cache
         self._step = liquid_step.overloads[tuple(liquid_step.typeof_pyval(a) for a in full)].entry_point

@@ -14,13 +14,12 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import metrics
+from ..units import G
 from ..vehicle import liquid_step as L
 from ..vehicle import physics as P
 from .kernel.control import signals as G_
 from .kernel.control.signals import SIG_ABS
 from .kernel.state import B_TRAILER, M_FRONT_AXLE, M_TRACTOR, M_TRAILER, P_FRONT_AXLE, P_REAR_AXLE, PICK_BODIES, Records
-from ..units import G
-
 
 VEHICLE_FIELDS = ("speed_kmh", "steer_deg", "road_wheel_deg", "chamber_pressure_kPa", "ay_tractor_g", "ay_trailer_g", "roll_tractor_deg",
                   "roll_trailer_deg", "articulation_deg", "ltr", "ax_trailer_g", "pitch_trailer_deg", "yaw_tractor_deg",

@@ -35,8 +35,8 @@ from __future__ import annotations
 import numpy as np
 
 from .. import metrics
-from ..vehicle.layout import WheelLayout
 from ..units import G
+from ..vehicle.layout import WheelLayout
 
 __all__ = ["summarize", "run_metrics", "lift_off_index", "lift_off_cause", "LIFTOFF_KEY", "AY_PEAK_KEY"]
 LIFTOFF_KEY = "rollover_threshold_liftoff_g"

@@ -100,8 +100,7 @@ def _search(job: dict, row: dict, deadline) -> dict:
     from ..sim import runner
     from ..sim.critical import Search
 
-    c = job["critical"]
-    search = Search(c["lo_kmh"], c["hi_kmh"], c["tol_kmh"])
+    search = Search(**job["critical"])
     while (v := search.next_speed()) is not None:
         res = runner.run_one(at_speed(job, v), out=job.get("log"), deadline=deadline)
         search.record(v, res)
